@@ -1,0 +1,1 @@
+"""Subcommands of the csgsynth CLI, one module each (see csgsynth.cli)."""

@@ -1,0 +1,187 @@
+"""Exact evaluation of CSG trees on points, and the tree metrics.
+
+``inside`` is analytic: a cylinder is round whatever its meshing hint says. It walks
+the DAG once, memoized per node and per surface, so a subtree or a plane shared by
+many leaves is evaluated once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from ..errors import InputError
+from .solids import Solid
+from .surfaces import Surface, evaluate_surfaces
+from .tree import Complement, Difference, Intersection, Leaf, Node, Union, walk
+
+
+def _as_points(points) -> np.ndarray:
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise InputError(f"points must have shape (n, 3), got {pts.shape}")
+    return pts
+
+
+def inside(tree: Node, points) -> np.ndarray:
+    """Which points lie in the closed solid of ``tree``.
+
+    Parameters
+    ----------
+    tree : Node
+    points : (n, 3) float
+
+    Returns
+    -------
+    inside : (n,) bool
+    """
+    pts = _as_points(points)
+    nodes = list(walk(tree))
+    surfaces = _distinct_surfaces(nodes)
+    values = evaluate_surfaces(surfaces, pts) if surfaces else np.empty((len(pts), 0))
+    column = {s: i for i, s in enumerate(surfaces)}
+    memo: dict[int, np.ndarray] = {}
+    n = pts.shape[0]
+    for node in nodes:
+        if isinstance(node, Leaf):
+            prim = node.primitive
+            if isinstance(prim, Surface):
+                result = values[:, column[prim]] <= 0.0
+            else:
+                cols = [column[s] for s in prim.halfspaces()]
+                result = np.all(values[:, cols] <= 0.0, axis=1)
+        else:
+            kids = [memo[id(c)] for c in node.children]
+            if isinstance(node, Complement):
+                result = ~kids[0]
+            elif isinstance(node, Union):
+                result = np.logical_or.reduce(kids) if kids else np.zeros(n, bool)
+            elif isinstance(node, Intersection):
+                result = np.logical_and.reduce(kids) if kids else np.ones(n, bool)
+            elif isinstance(node, Difference):
+                result = kids[0].copy()
+                for k in kids[1:]:
+                    result &= ~k
+            else:  # pragma: no cover - every node type is handled above
+                raise TypeError(f"unknown node type {type(node).__name__}")
+        memo[id(node)] = result
+    return memo[id(tree)]
+
+
+def _distinct_surfaces(nodes: Iterable[Node]) -> list[Surface]:
+    seen: dict[Surface, None] = {}
+    for node in nodes:
+        if isinstance(node, Leaf):
+            prim = node.primitive
+            for s in (prim,) if isinstance(prim, Surface) else prim.halfspaces():
+                seen.setdefault(s, None)
+    return list(seen)
+
+
+def node_count(tree: Node) -> int:
+    """Number of nodes by the project's rule (DESIGN.md, "Metrics").
+
+    Leaves plus boolean operators; an n-ary operator with ``c`` children counts
+    ``c - 1``; transforms are not nodes (they are baked in); a solid primitive is one
+    leaf. A complement counts one, except directly over a halfspace leaf, where the
+    pair is just the opposite halfspace (one leaf). Shared subtrees count every time
+    they occur, as they would in the written program.
+    """
+    memo: dict[int, int] = {}
+    for node in walk(tree):
+        if isinstance(node, Leaf):
+            count = 1
+        elif isinstance(node, Complement):
+            child = node.child
+            halfspace = isinstance(child, Leaf) and isinstance(child.primitive, Surface)
+            count = memo[id(child)] + (0 if halfspace else 1)
+        else:
+            kids = [memo[id(c)] for c in node.children]
+            count = sum(kids) + max(len(kids) - 1, 0)
+        memo[id(node)] = count
+    return memo[id(tree)]
+
+
+def leaf_count(tree: Node) -> int:
+    """Number of leaf occurrences in the tree (shared leaves counted each time)."""
+    memo: dict[int, int] = {}
+    for node in walk(tree):
+        memo[id(node)] = 1 if isinstance(node, Leaf) else sum(memo[id(c)] for c in node.children)
+    return memo[id(tree)]
+
+
+def primitives(tree: Node) -> list:
+    """The distinct leaf primitives (surfaces and solids), in first-seen order."""
+    return list(dict.fromkeys(n.primitive for n in walk(tree) if isinstance(n, Leaf)))
+
+
+def surfaces(tree: Node) -> list[Surface]:
+    """The distinct surfaces of the tree, solids expanded into their halfspaces."""
+    return _distinct_surfaces(walk(tree))
+
+
+def depth(tree: Node) -> int:
+    memo: dict[int, int] = {}
+    for node in walk(tree):
+        memo[id(node)] = 1 + max((memo[id(c)] for c in node.children), default=0)
+    return memo[id(tree)]
+
+
+def bounds(tree: Node) -> np.ndarray | None:
+    """A conservative ``(2, 3)`` bounding box of the solid, or None if it is unbounded.
+
+    Unions take the hull of their children, intersections and differences the
+    intersection / the first child's box; a bare halfspace or complement is unbounded.
+    """
+    memo: dict[int, np.ndarray | None] = {}
+    for node in walk(tree):
+        if isinstance(node, Leaf):
+            box = node.primitive.bounds() if isinstance(node.primitive, Solid) else _surface_bounds(node.primitive)
+        elif isinstance(node, Complement):
+            box = None
+        elif isinstance(node, Union):
+            kids = [memo[id(c)] for c in node.children]
+            if not kids:
+                box = np.array([[np.inf] * 3, [-np.inf] * 3])
+            elif any(k is None for k in kids):
+                box = None
+            else:
+                box = np.array([np.min([k[0] for k in kids], axis=0), np.max([k[1] for k in kids], axis=0)])
+        elif isinstance(node, Intersection):
+            kids = [memo[id(c)] for c in node.children if memo[id(c)] is not None]
+            box = (
+                np.array([np.max([k[0] for k in kids], axis=0), np.min([k[1] for k in kids], axis=0)])
+                if kids
+                else None
+            )
+        else:
+            box = memo[id(node.children[0])]
+        memo[id(node)] = box
+    return memo[id(tree)]
+
+
+def _surface_bounds(surface: Surface) -> np.ndarray | None:
+    from .surfaces import Sphere, Torus
+
+    if isinstance(surface, Sphere):
+        c = np.asarray(surface.center)
+        return np.array([c - surface.radius, c + surface.radius])
+    if isinstance(surface, Torus):
+        a = np.asarray(surface.axis)
+        r = surface.major_radius + surface.minor_radius
+        half = r * np.sqrt(np.maximum(1 - a * a, 0)) + surface.minor_radius * np.abs(a)
+        c = np.asarray(surface.center)
+        return np.array([c - half, c + half])
+    return None
+
+
+__all__ = [
+    "inside",
+    "node_count",
+    "leaf_count",
+    "primitives",
+    "surfaces",
+    "depth",
+    "bounds",
+]
