@@ -1,0 +1,1 @@
+"""Benchmark execution: resumable result files, isolated tasks, Dask fan-out."""

@@ -1,0 +1,153 @@
+"""Fan benchmark tasks out to isolated processes, locally or on a Dask cluster.
+
+Every task runs in its own child interpreter (:func:`run_isolated`) with a time and a
+memory limit; its record is appended to a :class:`ResultStore` the moment it finishes,
+so an interrupted run loses only the tasks in flight and a rerun skips finished keys.
+A task whose child crashes is retried once; a Dask worker that dies is retried once by
+the scheduler (``allowed-failures = 1``) and then recorded as failed, never lost.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+
+from .isolate import Outcome, run_isolated
+from .store import ResultStore
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: ``key`` names its record, ``task`` is ``"module:function"``."""
+
+    key: str
+    task: str
+    kwargs: dict = field(default_factory=dict)
+
+
+@dataclass
+class RunSummary:
+    done: int = 0
+    failed: int = 0
+    skipped: int = 0
+    seconds: float = 0.0
+    keys_failed: list[str] = field(default_factory=list)
+
+
+def execute(task: Task, time_limit: float | None, memory_limit_mb: float | None, retries: int = 1) -> dict:
+    """Run one task isolated, retrying a crash ``retries`` times; return its record."""
+    attempts = 0
+    while True:
+        attempts += 1
+        outcome: Outcome = run_isolated(task.task, task.kwargs, time_limit=time_limit, memory_limit_mb=memory_limit_mb)
+        if outcome.status != "crashed" or attempts > retries:
+            break
+    record = {"model": task.key, "status": outcome.status, "attempts": attempts,
+              "seconds": round(outcome.seconds, 3), "peak_rss_mb": outcome.peak_rss_mb}
+    if outcome.error:
+        record["error"] = outcome.error.strip().splitlines()[0][:500]
+    if outcome.value:
+        record.update({k: v for k, v in outcome.value.items() if k not in ("model", "status")})
+    return record
+
+
+class _Progress:
+    """A rich progress bar on a terminal's stderr; silent otherwise."""
+
+    def __init__(self, total: int, enabled: bool | None = None):
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.failed = 0
+        self._bar = None
+        if self.enabled and total:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+            from rich.console import Console
+
+            self._bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                 TextColumn("failed {task.fields[failed]}"), TimeRemainingColumn(),
+                                 console=Console(stderr=True))
+            self._bar.start()
+            self._task = self._bar.add_task("models", total=total, failed=0)
+
+    def advance(self, ok: bool):
+        self.failed += not ok
+        if self._bar is not None:
+            self._bar.update(self._task, advance=1, failed=self.failed)
+
+    def close(self):
+        if self._bar is not None:
+            self._bar.stop()
+
+
+@contextmanager
+def _dask_client(jobs: int, scheduler: str | None):
+    import dask
+    from distributed import Client, LocalCluster
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                          "distributed.worker.daemon": False,
+                          "distributed.logging.distributed": "error"}):
+        if scheduler:
+            with Client(scheduler, timeout="30s") as client:
+                yield client
+        else:
+            with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
+                              dashboard_address=":0", memory_limit=0, silence_logs=40) as cluster, \
+                    Client(cluster) as client:
+                yield client
+
+
+def run_tasks(tasks: list[Task], store: ResultStore, *, jobs: int = 1, scheduler: str | None = None,
+              time_limit: float | None = None, memory_limit_mb: float | None = None,
+              progress: bool | None = None, rerun_failed: bool = False) -> RunSummary:
+    """Run the tasks not yet finished in ``store``; append each record as it completes.
+
+    Parameters
+    ----------
+    jobs : int
+        Parallel workers; 1 without ``scheduler`` runs in this process, one isolated
+        child at a time; otherwise a Dask ``LocalCluster`` with ``jobs`` workers.
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``tcp://host:port``).
+    rerun_failed : bool
+        Also rerun keys whose last record is not ``ok``.
+    """
+    start = time.perf_counter()
+    finished = store.finished() if rerun_failed else set(store.records())
+    todo = [t for t in tasks if t.key not in finished]
+    summary = RunSummary(skipped=len(tasks) - len(todo))
+    bar = _Progress(len(todo), progress)
+
+    def record(rec: dict):
+        store.append(rec)
+        ok = rec.get("status") == "ok"
+        summary.done += ok
+        summary.failed += not ok
+        if not ok:
+            summary.keys_failed.append(rec["model"])
+        bar.advance(ok)
+
+    try:
+        if jobs <= 1 and not scheduler:
+            for task in todo:
+                record(execute(task, time_limit, memory_limit_mb))
+        elif todo:
+            from distributed import as_completed
+
+            with _dask_client(jobs, scheduler) as client:
+                futures = {client.submit(execute, t, time_limit, memory_limit_mb, key=f"task-{t.key}",
+                                         pure=False, retries=0): t for t in todo}
+                for future in as_completed(futures):
+                    task = futures[future]
+                    try:
+                        record(future.result())
+                    except Exception as exc:  # KilledWorker after the retry, or a lost worker
+                        record({"model": task.key, "status": "crashed", "error": f"{type(exc).__name__}: {exc}"[:500]})
+    finally:
+        bar.close()
+    summary.seconds = time.perf_counter() - start
+    return summary
+
+
+__all__ = ["Task", "RunSummary", "run_tasks", "execute", "asdict"]

@@ -1,0 +1,99 @@
+"""The benchmark runner: crash-safe results, resume after kill -9, isolation, Dask."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from csgsynth.bench.runner import Task, run_tasks
+from csgsynth.bench.store import ResultStore, encode_record
+
+DEMO = "csgsynth.bench.demo_tasks"
+
+
+def test_store_skips_torn_and_corrupt_lines_and_keeps_appending(tmp_path):
+    path = tmp_path / "r.jsonl"
+    store = ResultStore(path)
+    store.append({"model": "a", "status": "ok", "nodes": 3})
+    with open(path, "a") as handle:
+        handle.write(encode_record({"model": "b", "status": "ok"})[:-20])  # torn by a kill
+    store.append({"model": "c", "status": "ok"})
+    tampered = encode_record({"model": "d", "status": "ok"}).replace('"ok"', '"OK"', 1)
+    with open(path, "a") as handle:
+        handle.write(tampered)
+    with pytest.warns(UserWarning, match="2 torn or corrupt"):
+        records = store.records()
+    assert sorted(records) == ["a", "c"]
+    store.append({"model": "a", "status": "ok", "nodes": 2})
+    with pytest.warns(UserWarning):
+        assert store.records()["a"]["nodes"] == 2
+
+
+def test_isolation_reports_failures_without_taking_the_run_down(tmp_path):
+    store = ResultStore(tmp_path / "r.jsonl")
+    tasks = [
+        Task("ok", f"{DEMO}:sleep_task", {"seconds": 0.0, "value": 7}),
+        Task("raises", f"{DEMO}:failing_task"),
+        Task("crash", f"{DEMO}:crashing_task"),
+        Task("slow", f"{DEMO}:sleep_task", {"seconds": 60}),
+        Task("hog", f"{DEMO}:memory_task", {"megabytes": 3000}),
+    ]
+    summary = run_tasks(tasks, store, jobs=1, time_limit=5, memory_limit_mb=1500, progress=False)
+    records = store.records()
+    assert (summary.done, summary.failed) == (1, 4)
+    assert records["ok"]["status"] == "ok" and records["ok"]["value"] == 7
+    assert records["raises"]["status"] == "error" and "always fails" in records["raises"]["error"]
+    assert records["crash"]["status"] == "crashed" and records["crash"]["attempts"] == 2  # retried once
+    assert records["slow"]["status"] == "timeout"
+    assert records["hog"]["status"] == "memory"
+
+
+DRIVER = textwrap.dedent("""
+    import sys
+    from csgsynth.bench.runner import Task, run_tasks
+    from csgsynth.bench.store import ResultStore
+    if __name__ == "__main__":
+        tasks = [Task(f"m{i}", "csgsynth.bench.demo_tasks:sleep_task", {"seconds": 0.6, "value": i}) for i in range(6)]
+        run_tasks(tasks, ResultStore(sys.argv[1]), jobs=1, progress=False)
+""")
+
+
+def test_kill_minus_nine_loses_only_in_flight_tasks_and_resume_skips_finished(tmp_path):
+    path = tmp_path / "r.jsonl"
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER)
+    proc = subprocess.Popen([sys.executable, str(driver), str(path)], start_new_session=True)
+    store = ResultStore(path)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(store.records()) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    survived = store.records()
+    assert 2 <= len(survived) < 6
+    assert all(r["status"] == "ok" for r in survived.values())
+    tasks = [Task(f"m{i}", f"{DEMO}:sleep_task", {"seconds": 0.0, "value": i}) for i in range(6)]
+    summary = run_tasks(tasks, store, jobs=1, progress=False)
+    assert summary.skipped == len(survived)
+    assert summary.done == 6 - len(survived)
+    final = store.records()
+    assert sorted(final) == [f"m{i}" for i in range(6)]
+    assert all(final[f"m{i}"]["value"] == i for i in range(6))
+
+
+def test_local_dask_cluster_with_two_workers(tmp_path):
+    pytest.importorskip("distributed")
+    store = ResultStore(tmp_path / "r.jsonl")
+    tasks = [Task(f"m{i}", f"{DEMO}:sleep_task", {"seconds": 0.5, "value": i}) for i in range(3)]
+    tasks.append(Task("crash", f"{DEMO}:crashing_task"))
+    summary = run_tasks(tasks, store, jobs=2, progress=False)
+    records = store.records()
+    assert summary.done == 3 and summary.failed == 1
+    assert {records[f"m{i}"]["value"] for i in range(3)} == {0, 1, 2}
+    assert records["crash"]["status"] == "crashed"
