@@ -23,6 +23,10 @@ from ..errors import InputError
 
 Vec3 = tuple[float, float, float]
 
+# Relative slack under which a vector counts as already unit (or a point as already on
+# its canonical spot): normalizing twice must give the same floats as normalizing once.
+_UNIT_SLACK = 8 * np.finfo(float).eps
+
 
 def as_vec3(value, name: str) -> Vec3:
     """Return ``value`` as a tuple of three finite floats, or raise InputError."""
@@ -40,7 +44,8 @@ def as_unit(value, name: str) -> Vec3:
     norm = float(np.linalg.norm(v))
     if norm < 1e-12:
         raise InputError(f"{name} must be non-zero, got {v.tolist()}")
-    v = v / norm
+    if abs(norm - 1.0) > _UNIT_SLACK:  # leave unit vectors as they are: canonical forms must be idempotent
+        v = v / norm
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
@@ -144,6 +149,8 @@ class Plane(Surface):
         offset = float(self.offset)
         if not math.isfinite(offset):
             raise InputError(f"plane offset must be finite, got {offset}")
+        if abs(norm - 1.0) <= _UNIT_SLACK:  # already unit: keep it, so re-canonicalizing is exact
+            norm = 1.0
         unit = raw / norm
         object.__setattr__(self, "normal", (float(unit[0]), float(unit[1]), float(unit[2])))
         object.__setattr__(self, "offset", offset / norm)
@@ -226,7 +233,9 @@ class Cylinder(Surface):
         axis = canonical_axis(as_unit(self.axis, "cylinder axis"))
         p = np.asarray(as_vec3(self.point, "cylinder point"))
         a = np.asarray(axis)
-        p = p - (p @ a) * a  # the axis point closest to the origin
+        along = float(p @ a)
+        if abs(along) > 1e-12 * max(float(np.linalg.norm(p)), 1.0):  # keep an already closest point exactly
+            p = p - along * a  # the axis point closest to the origin
         object.__setattr__(self, "axis", axis)
         object.__setattr__(self, "point", (float(p[0]), float(p[1]), float(p[2])))
         object.__setattr__(self, "radius", as_positive(self.radius, "cylinder radius"))

@@ -1,0 +1,65 @@
+"""Node counts of InverseCSG's shipped ``sketch_final.scad`` trees, read by csgsynth.
+
+Counts every one of the 50 benchmark models with csgsynth's own SCAD reader and
+``node_count`` (leaves + boolean operators, bounding-box clip cube included) and
+prints them beside the independent counts in ``published.json``; the mean is about 122.
+
+    python benchmarks/count_nodes.py [--data ../shared/benchmarks/inversecsg] [--out benchmarks/results/count_nodes.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from csgsynth.csg.evaluate import leaf_count, node_count
+from csgsynth.csg.scad import read_scad
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_DATA = ROOT.parent / "shared" / "benchmarks" / "inversecsg"
+
+
+def count_models(data: Path) -> list[dict]:
+    """One row per model: ``model, leaves, ops, nodes, published, seconds``."""
+    published_path = data.parent / "published.json"
+    published = json.loads(published_path.read_text())["inversecsg_2018"]["sketch_final_nodes"]
+    rows = []
+    for model in sorted(published):
+        start = time.perf_counter()
+        tree = read_scad(data / model / "sketch_final.scad")
+        seconds = time.perf_counter() - start
+        nodes, leaves = node_count(tree), leaf_count(tree)
+        rows.append({"model": model, "leaves": leaves, "ops": nodes - leaves, "nodes": nodes,
+                     "published": published[model]["nodes"], "read_seconds": round(seconds, 4)})
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="the inversecsg benchmark folder")
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "count_nodes.json")
+    args = parser.parse_args(argv)
+    if not args.data.is_dir():
+        print(f"count_nodes: no benchmark data at {args.data}", file=sys.stderr)
+        return 2
+    rows = count_models(args.data)
+    print(f"{'model':>6} {'leaves':>7} {'ops':>5} {'nodes':>6} {'published':>9}  match")
+    for r in rows:
+        match = "yes" if r["nodes"] == r["published"] else "NO"
+        print(f"{r['model']:>6} {r['leaves']:>7} {r['ops']:>5} {r['nodes']:>6} {r['published']:>9}  {match}")
+    mean = sum(r["nodes"] for r in rows) / len(rows)
+    mean_published = sum(r["published"] for r in rows) / len(rows)
+    matches = sum(r["nodes"] == r["published"] for r in rows)
+    print(f"mean nodes {mean:.2f} (published {mean_published:.2f}); {matches}/{len(rows)} models match; "
+          f"read time {sum(r['read_seconds'] for r in rows):.2f} s")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    summary = {"models": rows, "mean_nodes": mean, "mean_published": mean_published, "matches": matches}
+    args.out.write_text(json.dumps(summary, indent=1) + "\n")
+    return 0 if matches == len(rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
