@@ -1,28 +1,44 @@
-# csgsynth: `make run` sets up and converts a bundled example; `make test` sets up and tests.
+# csgsynth: `make run` sets up and describes a bundled example; `make test` sets up and tests.
+#
+# Everything runs in a virtual environment in .venv, made with $(PYTHON) (3.11). The
+# stamp file .venv/.installed records a finished install: it is redone when
+# pyproject.toml changes, and a half-finished install never leaves a stamp behind.
+
 PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DATA ?= ../shared/benchmarks/inversecsg
 JOBS ?= 2
+EXAMPLE ?= examples/flange.scad
+PIP := $(PY) -m pip --disable-pip-version-check --quiet
 
-.PHONY: install run test test-fast bench fuzz clean
+.PHONY: install run test bench fuzz clean
 
 $(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	@command -v $(PYTHON) >/dev/null || { echo "make: $(PYTHON) not found; csgsynth needs Python 3.11 (make PYTHON=/path/to/python3.11)" >&2; exit 1; }
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' || { echo "make: $(PYTHON) is not Python 3.11" >&2; exit 1; }
+	rm -f $(STAMP)
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install --upgrade pip
+	$(PIP) install -e '.[dev]'
 	touch $(STAMP)
 
 install: $(STAMP)
 
+# Describe the example SCAD tree, mesh it, and describe the mesh.
 run: $(STAMP)
-	$(PY) -m csgsynth.cli info examples/flange.scad
-	$(PY) -m csgsynth.cli render examples/flange.scad -o build/flange.stl --force
-	$(PY) -m csgsynth.cli info build/flange.stl
+	@mkdir -p build
+	$(PY) -m csgsynth.cli info $(EXAMPLE)
+	$(PY) -m csgsynth.cli render $(EXAMPLE) -o build/$(basename $(notdir $(EXAMPLE))).stl --force
+	$(PY) -m csgsynth.cli info build/$(basename $(notdir $(EXAMPLE))).stl
 
+# Every test, on $(JOBS) pytest-xdist workers (PYTEST_ARGS to choose, e.g. a file).
+# pytest exits non-zero on a failure and with code 5 when it ran no test, so either
+# fails the target.
+PYTEST_ARGS ?=
 test: $(STAMP)
-	$(PY) -m pytest -n $(JOBS) -q
+	$(PY) -m pytest -n $(JOBS) -q $(PYTEST_ARGS)
 
 bench: $(STAMP)
 	$(PY) benchmarks/io_eval.py --data $(DATA)
@@ -32,3 +48,4 @@ fuzz: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build .pytest_cache .hypothesis
+	find csgsynth tests benchmarks -name __pycache__ -type d -prune -exec rm -rf {} +
