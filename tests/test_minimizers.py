@@ -1,0 +1,156 @@
+"""Conformance of every registered minimizer against the brute-force oracle.
+
+Tiny problems are sampled from random trees over a few primitives; every minimizer
+must give every CIT its label, the exact ones must reach brute force's node count,
+and the DNF heuristics can never beat it. Also: prime implicants against a direct
+enumeration, and the DNF node-cost formula against ``node_count``.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from csgsynth.csg.evaluate import node_count
+from csgsynth.csg.solids import Ball, Box
+from csgsynth.csg.surfaces import Plane, Sphere
+from csgsynth.csg.tree import Complement, Difference, Intersection, Leaf, Union
+from csgsynth.synth.minimizers import (
+    MinimizerResult,
+    available_minimizers,
+    get_minimizer,
+    is_valid,
+    registered_minimizers,
+)
+from csgsynth.synth.minimizers.brute import MAX_ATOMS, MAX_POSITIVE
+from csgsynth.synth.minimizers.implicants import (
+    LiteralTable,
+    cube_weights,
+    dnf_nodes,
+    dnf_tree,
+    is_implicant,
+    literal_table,
+    prime_implicants,
+)
+from csgsynth.synth.tree_sampling import sample_tree
+
+DNF_HEURISTICS = {"espresso", "setcover-qubo"}
+
+
+def _random_tree(rng: np.random.Generator, leaves: int):
+    pool = [
+        Leaf(Box.from_bounds(rng.uniform(-2, 0, 3), rng.uniform(0.5, 2.5, 3))),
+        Leaf(Box.from_bounds(rng.uniform(-2, 0, 3), rng.uniform(0.5, 2.5, 3))),
+        Leaf(Ball(tuple(rng.uniform(-1, 1, 3)), float(rng.uniform(0.8, 1.8)))),
+        Leaf(Plane(tuple(rng.normal(size=3)), float(rng.uniform(-0.5, 0.5)))),
+        Leaf(Sphere(tuple(rng.uniform(-1, 1, 3)), float(rng.uniform(0.5, 1.5)))),
+    ]
+    nodes = [pool[int(i)] for i in rng.choice(len(pool), size=leaves, replace=False)]
+    while len(nodes) > 1:
+        a, b = nodes.pop(int(rng.integers(len(nodes)))), nodes.pop(int(rng.integers(len(nodes))))
+        op = rng.integers(4)
+        nodes.append([Union(a, b), Intersection(a, b), Difference(a, b), Union(a, Complement(b))][op])
+    return nodes[0]
+
+
+def _tiny_problems(count: int):
+    rng = np.random.default_rng(7)
+    out = []
+    while len(out) < count:
+        tree = _random_tree(rng, int(rng.integers(2, 5)))
+        try:
+            problem = sample_tree(tree, samples=3000, seed=len(out))
+        except Exception:
+            continue
+        table = literal_table(problem)
+        if 0 < len(table.on) <= MAX_POSITIVE and len(table.atoms) <= MAX_ATOMS and len(table.off):
+            out.append(problem)
+    return out
+
+
+TINY = _tiny_problems(8)
+
+
+@pytest.fixture(scope="module")
+def oracle():
+    brute = get_minimizer("brute")
+    return [brute.minimize(p).nodes for p in TINY]
+
+
+@pytest.mark.parametrize("name", registered_minimizers())
+def test_minimizer_conformance(name, oracle):
+    if name not in available_minimizers():
+        pytest.skip(f"{name} is not available here")
+    minimizer = get_minimizer(name)
+    for problem, best in zip(TINY, oracle):
+        result = minimizer.minimize(problem, seed=3, time_limit=30.0)
+        assert isinstance(result, MinimizerResult)
+        assert is_valid(result.tree, problem), name
+        assert result.nodes == node_count(result.tree)
+        assert "total" in result.info["timing"]
+        if minimizer.capabilities.exact:
+            assert result.optimal and result.nodes == best, (name, result.nodes, best)
+        if name in DNF_HEURISTICS:
+            assert result.nodes >= best
+
+
+@pytest.mark.parametrize("name", registered_minimizers())
+def test_time_limit_still_valid(name):
+    if name not in available_minimizers() or name == "brute":
+        pytest.skip("brute force has no time limit and refuses big problems")
+    rng = np.random.default_rng(11)
+    boxes = [Leaf(Box.from_bounds(c, c + rng.uniform(0.5, 2.0, 3))) for c in rng.uniform(-3, 3, (7, 3))]
+    balls = [Leaf(Ball(tuple(c), 0.9)) for c in rng.uniform(-3, 3, (4, 3))]
+    tree = Difference(Union(*boxes[:4], Intersection(boxes[4], balls[0])), Intersection(balls[1], boxes[5]), balls[2])
+    tree = Union(tree, Intersection(Union(boxes[6], balls[3]), Complement(balls[0])))
+    problem = sample_tree(tree, samples=4000, seed=1)
+    result = get_minimizer(name).minimize(problem, seed=0, time_limit=0.02)
+    assert is_valid(result.tree, problem)
+
+
+def _table(on, off) -> LiteralTable:
+    a = on.shape[1]
+    return LiteralTable(atoms=tuple(Plane((1.0, 0.0, 0.0), float(i)) for i in range(a)), on=on, off=off)
+
+
+def test_prime_implicants_match_enumeration():
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        a = int(rng.integers(2, 6))
+        minterms = np.array(list(itertools.product((False, True), repeat=a)))
+        role = rng.integers(3, size=len(minterms))  # 0 off, 1 on, 2 don't care
+        if not (role == 1).any() or not (role == 0).any():
+            continue
+        table = _table(minterms[role == 1], minterms[role == 0])
+        cubes = np.array(list(itertools.product((-1, 0, 1), repeat=a)), dtype=np.int8)
+        implicant = is_implicant(cubes, table)
+        touches_on = np.array([any(all(c[j] < 0 or c[j] == m[j] for j in range(a)) for m in table.on) for c in cubes])
+
+        def prime(c):
+            drops = [c.copy() for j in range(a) if c[j] >= 0]
+            for d, j in zip(drops, [j for j in range(a) if c[j] >= 0]):
+                d[j] = -1
+            return not any(is_implicant(np.array([d]), table)[0] for d in drops)
+
+        expected = {tuple(c) for c, ok, on in zip(cubes, implicant, touches_on) if ok and on and prime(c)}
+        found = {tuple(c) for c in prime_implicants(table)}
+        assert found == expected
+
+
+def test_dnf_cost_is_node_count():
+    rng = np.random.default_rng(2)
+    atoms = (
+        Plane((1.0, 0.0, 0.0), 0.0),
+        Sphere((0.0, 0.0, 0.0), 1.0),
+        Box.from_bounds([0, 0, 0], [1, 1, 1]),
+        Ball((1.0, 1.0, 1.0), 0.5),
+    )
+    table = LiteralTable(atoms=atoms, on=np.zeros((1, 4), bool), off=np.zeros((1, 4), bool))
+    for _ in range(200):
+        cubes = rng.integers(-1, 2, size=(int(rng.integers(1, 4)), 4)).astype(np.int8)
+        cubes = cubes[(cubes >= 0).any(axis=1)]
+        if len(cubes) == 0:
+            continue
+        assert node_count(dnf_tree(cubes, atoms)) == dnf_nodes(cube_weights(cubes, table))
