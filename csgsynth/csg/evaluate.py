@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import InputError
 from .solids import Solid
-from .surfaces import Surface, evaluate_surfaces
+from .surfaces import Plane, Surface
 from .tree import Complement, Difference, Intersection, Leaf, Node, Union, walk
 
 
@@ -22,6 +22,11 @@ def _as_points(points) -> np.ndarray:
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise InputError(f"points must have shape (n, 3), got {pts.shape}")
     return pts
+
+
+# Points per evaluation chunk: keeps the per-surface value rows in cache and bounds the
+# memory of a call to O(chunk * surfaces) whatever the number of points.
+_CHUNK = 1 << 15
 
 
 def inside(tree: Node, points) -> np.ndarray:
@@ -39,18 +44,42 @@ def inside(tree: Node, points) -> np.ndarray:
     pts = _as_points(points)
     nodes = list(walk(tree))
     surfaces = _distinct_surfaces(nodes)
-    values = evaluate_surfaces(surfaces, pts) if surfaces else np.empty((len(pts), 0))
-    column = {s: i for i, s in enumerate(surfaces)}
+    result = np.empty(pts.shape[0], dtype=bool)
+    for start in range(0, pts.shape[0], _CHUNK):
+        chunk = pts[start : start + _CHUNK]
+        result[start : start + len(chunk)] = _inside_chunk(nodes, surfaces, chunk)
+    return result
+
+
+def _surface_signs(surfaces: list[Surface], pts: np.ndarray) -> np.ndarray:
+    """``(k, n) bool``: row j tells which points are inside surface j (rows contiguous)."""
+    signs = np.empty((len(surfaces), pts.shape[0]), dtype=bool)
+    planes = [j for j, s in enumerate(surfaces) if isinstance(s, Plane)]
+    if planes:
+        normals = np.array([surfaces[j].normal for j in planes])
+        offsets = np.array([surfaces[j].offset for j in planes])
+        signs[planes] = normals @ pts.T <= offsets[:, None]
+    for j, s in enumerate(surfaces):
+        if not isinstance(s, Plane):
+            signs[j] = s.f(pts) <= 0.0
+    return signs
+
+
+def _inside_chunk(nodes: list[Node], surfaces: list[Surface], pts: np.ndarray) -> np.ndarray:
+    signs = _surface_signs(surfaces, pts)
+    row = {s: j for j, s in enumerate(surfaces)}
     memo: dict[int, np.ndarray] = {}
     n = pts.shape[0]
     for node in nodes:
         if isinstance(node, Leaf):
             prim = node.primitive
             if isinstance(prim, Surface):
-                result = values[:, column[prim]] <= 0.0
+                result = signs[row[prim]]
             else:
-                cols = [column[s] for s in prim.halfspaces()]
-                result = np.all(values[:, cols] <= 0.0, axis=1)
+                rows = [row[s] for s in prim.halfspaces()]
+                result = signs[rows[0]].copy()
+                for j in rows[1:]:
+                    result &= signs[j]
         else:
             kids = [memo[id(c)] for c in node.children]
             if isinstance(node, Complement):
@@ -66,7 +95,7 @@ def inside(tree: Node, points) -> np.ndarray:
             else:  # pragma: no cover - every node type is handled above
                 raise TypeError(f"unknown node type {type(node).__name__}")
         memo[id(node)] = result
-    return memo[id(tree)]
+    return memo[id(nodes[-1])]
 
 
 def _distinct_surfaces(nodes: Iterable[Node]) -> list[Surface]:
