@@ -1,0 +1,284 @@
+"""Front-end benchmark over the InverseCSG models.
+
+For every model: surfaces per kind, auxiliary planes, solid candidates, CITs, positive
+CITs, impure-CIT volume fraction, segments and seconds per stage; the describability
+check (Algorithm 1's tree against the mesh, Monte Carlo on ``--mc`` seeded points);
+for the 9 models with a ``csg.scad``, the ground-truth surfaces that bound the solid
+and are not matched by a problem surface; noise rows (vertex noise of 1% and 2% of the
+diagonal) and a remeshed row (trimesh subdivision) for ``--noise-models``.
+
+Usage::
+
+    .venv/bin/python benchmarks/frontend.py --data ../shared/benchmarks/inversecsg
+
+writes ``benchmarks/results/frontend.json`` and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from csgsynth.csg.surfaces import Cone, Cylinder, Plane, Sphere, Torus  # noqa: E402
+from csgsynth.geometry.auxiliary import surface_faces  # noqa: E402
+from csgsynth.geometry.frontend import FrontendOptions, build_problem, naive_inside  # noqa: E402
+from csgsynth.geometry.io import load_mesh  # noqa: E402
+from csgsynth.geometry.labels import label_points  # noqa: E402
+
+MODELS = (
+    "011 039 041 056 060 067 068 081 082 091 096 101 107 109 112 114 117 123 126 127 128 129 130 131 133 "
+    "139 140 142 143 144 145 146 147 148 150 152 153 155 156 157 158 159 160 161 162 167 168 169 170 176"
+).split()
+GT_MODELS = "144 145 153 157 158 159 160 161 162".split()
+NOISE_MODELS = "011 096 145 160".split()
+ROUND_KINDS = ("sphere", "cylinder", "cone", "torus")
+
+
+def diagonal(mesh) -> float:
+    return float(np.linalg.norm(np.ptp(np.asarray(mesh.bounds, float), axis=0)))
+
+
+def same_surface(a, b, diag: float, angle_deg: float = 1.0, offset: float = 0.002, radius: float = 0.01) -> bool:
+    """Plane: angle < 1 deg, offset < 0.2% of diag; round: axis/centre as planes, radii within 1%."""
+    if a.kind != b.kind:
+        return False
+    cos_limit = math.cos(math.radians(angle_deg))
+    tol = offset * diag
+    if isinstance(a, Plane):
+        dot = float(np.dot(a.normal, b.normal))
+        return abs(dot) >= cos_limit and abs(a.offset - math.copysign(1.0, dot) * b.offset) <= tol
+    if isinstance(a, Sphere):
+        return np.linalg.norm(np.subtract(a.center, b.center)) <= tol and abs(a.radius - b.radius) <= radius * a.radius
+    axis_a, axis_b = np.asarray(a.axis), np.asarray(b.axis)
+    if abs(float(axis_a @ axis_b)) < cos_limit:
+        return False
+    if isinstance(a, Cylinder):
+        d = np.subtract(a.point, b.point)
+        off_axis = np.linalg.norm(d - (d @ axis_a) * axis_a)
+        return off_axis <= tol and abs(a.radius - b.radius) <= radius * a.radius
+    if isinstance(a, Cone):
+        return (
+            np.linalg.norm(np.subtract(a.apex, b.apex)) <= tol
+            and float(axis_a @ axis_b) > 0
+            and abs(a.half_angle - b.half_angle) <= radius * a.half_angle
+        )
+    if isinstance(a, Torus):
+        return (
+            np.linalg.norm(np.subtract(a.center, b.center)) <= tol
+            and abs(a.major_radius - b.major_radius) <= radius * a.major_radius
+            and abs(a.minor_radius - b.minor_radius) <= radius * a.minor_radius
+        )
+    return False
+
+
+def unmatched(reference, found, diag: float) -> list:
+    return [s for s in reference if not any(same_surface(s, f, diag) for f in found)]
+
+
+def describability(problem, mesh, n: int, seed: int) -> dict:
+    """Algorithm 1's error against the mesh on ``n`` seeded points of the box, with the
+    share of the error within 0.5% of the diagonal of a round surface (tessellation)."""
+    rng = np.random.default_rng(seed)
+    box = np.asarray(problem.bbox, float)
+    pts = box[0] + rng.random((n, 3)) * (box[1] - box[0])
+    truth = label_points(mesh, pts)
+    naive = naive_inside(problem, pts)
+    wrong = np.flatnonzero(truth != naive)
+    rounds = [s for s in problem.surfaces if s.kind in ROUND_KINDS]
+    near_round = 0
+    if rounds and len(wrong):
+        dist = np.min(np.abs(np.stack([s.f(pts[wrong]) for s in rounds], axis=1)), axis=1)
+        near_round = int(np.count_nonzero(dist <= 0.005 * diagonal(mesh)))
+    inside = int(truth.sum())
+    return {
+        "rel_volume_error": len(wrong) / inside,
+        "error_near_round_fraction": near_round / len(wrong) if len(wrong) else 0.0,
+        "mc_points": n,
+    }
+
+
+def row(mesh, result, mc: int, seed: int, reference_mesh=None) -> dict:
+    out = {
+        "faces": int(len(mesh.faces)),
+        "stats": result.stats,
+        "timings": result.timings,
+    }
+    out.update(describability(result.problem, reference_mesh if reference_mesh is not None else mesh, mc, seed + 1))
+    return out
+
+
+def ground_truth(model_dir: Path, mesh, problem) -> dict:
+    from csgsynth.csg.evaluate import surfaces
+    from csgsynth.csg.scad import read_scad
+
+    diag = diagonal(mesh)
+    truth = list(dict.fromkeys(surfaces(read_scad(model_dir / "csg.scad"))))
+    patches = surface_faces(truth, mesh, tol=1e-3 * diag)
+    bounding = [s for s, p in zip(truth, patches) if len(p)]
+    missing = unmatched(bounding, problem.surfaces, diag)
+    return {
+        "gt_surfaces": len(truth),
+        "gt_bounding": len(bounding),
+        "gt_unmatched": [{"kind": s.kind, **s.params()} for s in missing],
+    }
+
+
+def noisy(mesh, level: float, seed: int):
+    """Copy of ``mesh`` with Gaussian vertex noise of RMS ``level`` x diagonal."""
+    rng = np.random.default_rng(seed)
+    out = mesh.copy()
+    sigma = level * diagonal(mesh) / math.sqrt(3.0)
+    out.vertices = np.asarray(mesh.vertices) + rng.normal(0.0, sigma, mesh.vertices.shape)
+    return out
+
+
+def read_mesh(path: Path):
+    """The project's validated mesh; for meshes it refuses for non-manifold edges
+    (closed solids touching themselves along an edge, e.g. 146), trimesh's own load."""
+    from csgsynth.errors import InputError
+
+    try:
+        return load_mesh(path)
+    except InputError as exc:
+        if "non-manifold" not in str(exc):
+            raise
+        import trimesh
+
+        return trimesh.load(path, process=True)
+
+
+def save(out: Path, results: dict) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text(json.dumps(results, indent=1, default=float) + "\n")
+    tmp.replace(out)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", default=str(ROOT.parent / "shared/benchmarks/inversecsg"))
+    parser.add_argument("--models", nargs="*", default=MODELS)
+    parser.add_argument("--mc", type=int, default=1_000_000, help="Monte Carlo points of the describability check")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--noise-models", nargs="*", default=NOISE_MODELS)
+    parser.add_argument("--out", default=str(ROOT / "benchmarks/results/frontend.json"))
+    parser.add_argument("--resume", action="store_true", help="keep the models already in --out")
+    args = parser.parse_args(argv)
+    warnings.simplefilter("ignore")
+    data = Path(args.data)
+    options = FrontendOptions()
+    out = Path(args.out)
+    results = {"models": {}, "noise": {}, "remesh": {}, "errors": {}, "seed": args.seed, "mc": args.mc}
+    if out.exists() and args.resume:
+        results.update(json.loads(out.read_text()))
+    bench_start = time.perf_counter()
+    for model in args.models:
+        if model in results["models"]:
+            continue
+        try:
+            mesh = read_mesh(data / model / "csg_high_res.off")
+            result = build_problem(mesh, seed=args.seed, options=options)
+        except Exception as exc:  # a model that fails is reported, the others still run
+            results["errors"][model] = f"{type(exc).__name__}: {exc}"
+            print(f"{model}: {results['errors'][model]}", flush=True)
+            continue
+        entry = row(mesh, result, args.mc, args.seed)
+        if (data / model / "csg.scad").exists():
+            entry.update(ground_truth(data / model, mesh, result.problem))
+        results["models"][model] = entry
+        save(out, results)
+        print(format_row(model, entry), flush=True)
+    frontend_total = sum(e["timings"]["total"] for e in results["models"].values())
+
+    from csgsynth.geometry.tolerances import Tolerances
+
+    for model in args.noise_models:
+        if model in results["remesh"]:
+            continue
+        mesh = read_mesh(data / model / "csg_high_res.off")
+        for level in (0.01, 0.02):
+            noisy_mesh = noisy(mesh, level, args.seed)
+            opts = replace(options, tolerances=Tolerances(noise=level))
+            result = build_problem(noisy_mesh, seed=args.seed, options=opts)
+            entry = row(noisy_mesh, result, args.mc, args.seed, reference_mesh=mesh)
+            results["noise"][f"{model}@{level}"] = entry
+            print(format_row(f"{model} noise {level:.0%}", entry), flush=True)
+        fine = mesh.subdivide()
+        result = build_problem(fine, seed=args.seed, options=options)
+        entry = row(fine, result, args.mc, args.seed, reference_mesh=mesh)
+        base = build_problem(mesh, seed=args.seed, options=options)
+        diag = diagonal(mesh)
+        detected_base = base.problem.surfaces[: base.stats["detected_surfaces"]]
+        detected_fine = result.problem.surfaces[: result.stats["detected_surfaces"]]
+        entry["remesh_missing"] = len(unmatched(detected_base, detected_fine, diag))
+        entry["remesh_extra"] = len(unmatched(detected_fine, detected_base, diag))
+        results["remesh"][model] = entry
+        save(out, results)
+        print(format_row(f"{model} subdivided", entry) + f"  missing {entry['remesh_missing']} extra {entry['remesh_extra']}", flush=True)
+
+    results["frontend_seconds_total"] = frontend_total
+    results["wall_seconds"] = time.perf_counter() - bench_start
+    save(out, results)
+    print(summary(results))
+    print(f"wrote {out}")
+    return 0
+
+
+HEADER = (
+    f"{'model':<18}{'faces':>6} {'pl':>4}{'sp':>3}{'cy':>4}{'co':>3}{'to':>3}{'aux':>4}{'sol':>5}"
+    f"{'CITs':>7}{'pos':>6}{'impV%':>7}{'seg':>5}{'err%':>7}{'rnd%':>5}"
+    f"{'det':>6}{'samp':>6}{'aux':>6}{'cit':>6}{'sol':>6}{'seg':>6}{'tot':>7}  GT unmatched"
+)
+
+
+def format_row(name: str, e: dict) -> str:
+    s, t = e["stats"], e["timings"]
+    kinds = s["surfaces"]
+    gt = ""
+    if "gt_unmatched" in e:
+        gt = f"  {len(e['gt_unmatched'])}/{e['gt_bounding']}"
+    return (
+        f"{name:<18}{e['faces']:>6} {kinds.get('plane', 0):>4}{kinds.get('sphere', 0):>3}{kinds.get('cylinder', 0):>4}"
+        f"{kinds.get('cone', 0):>3}{kinds.get('torus', 0):>3}{s['auxiliary_planes']:>4}{sum(s['solids'].values()):>5}"
+        f"{s['cits']:>7}{s['positive_cits']:>6}{100 * s['impure_volume_fraction']:>7.2f}{s['segments']:>5}"
+        f"{100 * e['rel_volume_error']:>7.3f}{100 * e['error_near_round_fraction']:>5.0f}"
+        f"{t['detect']:>6.1f}{t['sample']:>6.1f}{t['auxiliary']:>6.1f}{t['cit']:>6.1f}{t['solids']:>6.1f}"
+        f"{t['segment']:>6.1f}{t['total']:>7.1f}{gt}"
+    )
+
+
+def summary(results: dict) -> str:
+    models = results["models"]
+    lines = [HEADER]
+    lines += [format_row(k, v) for k, v in models.items()]
+    lines += [format_row(f"{k.split('@')[0]} noise {float(k.split('@')[1]):.0%}", v) for k, v in results["noise"].items()]
+    lines += [format_row(f"{k} subdivided", v) for k, v in results["remesh"].items()]
+    if models:
+        errors = {k: v["rel_volume_error"] for k, v in models.items()}
+        over = {k: round(100 * v, 3) for k, v in errors.items() if v > 0.01}
+        slowest = max(models.items(), key=lambda kv: kv[1]["timings"]["total"])
+        lines.append(
+            f"front end: {results['frontend_seconds_total']:.1f} s over {len(models)} models; "
+            f"slowest {slowest[0]} ({slowest[1]['faces']} faces) {slowest[1]['timings']['total']:.1f} s"
+        )
+        lines.append(f"describability error > 1%: {over or 'none'}")
+        gt = {k: v["gt_unmatched"] for k, v in models.items() if "gt_unmatched" in v}
+        for k, missing in gt.items():
+            for s in missing:
+                lines.append(f"  GT {k} unmatched {s}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,414 @@
+"""Auxiliary planes (InverseCSG 4.1.2): the hidden planes a describable tree needs.
+
+Detection finds only visible surfaces; a cuboid half buried in another solid has a
+face nowhere on the mesh. Following Shapiro and Vossler, candidate planes are placed
+at *anchors* and made parallel to the *directions* of the detected surfaces:
+
+- directions: the detected planes' normals and the axes of cylinders, cones and tori
+  (plus x, y, z for the bounding box);
+- anchors: the mesh's extent along every direction (bounding-box planes), the
+  offsets along every direction where much mesh area faces it (planes a detector
+  missed, e.g. under noise), sphere
+  centres (and their tangent planes), torus centre planes, cylinder and cone axis
+  extents (where their faces end along the axis), planes through an axis and tangent
+  to a cylinder for every perpendicular direction, and the ends of every planar face
+  patch along the directions in its plane.
+
+A candidate is added only if it lowers the CIT impurity: greedily, the candidate that
+most reduces the number of samples disagreeing with their CIT's majority label is
+added, until no candidate removes at least ``min_gain`` samples.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..csg.surfaces import Cone, Cylinder, Plane, Sphere, Torus, canonical_axis
+from .cit import group_signs, sign_matrix
+
+
+def surface_faces(surfaces, mesh, *, tol: float, face_labels=None, angle: float = 0.45) -> list[np.ndarray]:
+    """The mesh faces lying on each surface (its *patch*).
+
+    Parameters
+    ----------
+    surfaces : sequence of Surface, length k
+    mesh : trimesh.Trimesh
+    tol : float
+        Distance (length units) within which a face's three vertices must lie.
+    face_labels : (F,) int, optional
+        A detector's face-to-surface labels (-1 for none); used instead of distances.
+    angle : float
+        Largest angle (radians) between a face normal and the surface normal.
+
+    Returns
+    -------
+    patches : list of (p_i,) int
+        Face indices per surface, sorted.
+    """
+    if face_labels is not None:
+        labels = np.asarray(face_labels, dtype=int)
+        return [np.flatnonzero(labels == i) for i in range(len(surfaces))]
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    faces = np.asarray(mesh.faces)
+    normals = np.asarray(mesh.face_normals)
+    centers = vertices[faces].mean(axis=1)
+    cos_limit = math.cos(angle)
+    patches = []
+    for surface in surfaces:
+        near = np.abs(surface.f(vertices)) <= tol
+        candidates = np.flatnonzero(near[faces].all(axis=1))
+        if len(candidates) and not isinstance(surface, Plane):
+            grad = _gradient(surface, centers[candidates], tol)
+            candidates = candidates[np.abs(np.einsum("ij,ij->i", grad, normals[candidates])) >= cos_limit]
+        elif len(candidates):
+            dots = np.abs(normals[candidates] @ np.asarray(surface.normal))
+            candidates = candidates[dots >= cos_limit]
+        patches.append(candidates)
+    return patches
+
+
+def _gradient(surface, points: np.ndarray, h: float) -> np.ndarray:
+    """Unit gradient of ``surface.f`` at ``points`` by central differences."""
+    grad = np.empty_like(points)
+    for axis in range(3):
+        step = np.zeros(3)
+        step[axis] = h
+        grad[:, axis] = surface.f(points + step) - surface.f(points - step)
+    norm = np.linalg.norm(grad, axis=1, keepdims=True)
+    return grad / np.where(norm > 0, norm, 1.0)
+
+
+def surface_directions(surfaces, angle_tol: float) -> np.ndarray:
+    """Distinct undirected directions of the surfaces, ``(d, 3)`` unit, canonical sign.
+
+    Plane normals and the axes of cylinders, cones and tori, in surface order; two
+    directions within ``angle_tol`` radians count as one (the first is kept).
+    """
+    found: list[np.ndarray] = []
+    cos_limit = math.cos(angle_tol)
+    for surface in surfaces:
+        if isinstance(surface, Plane):
+            raw = surface.normal
+        elif isinstance(surface, (Cylinder, Cone, Torus)):
+            raw = surface.axis
+        else:
+            continue
+        d = np.asarray(canonical_axis(tuple(raw)))
+        if all(abs(float(d @ e)) < cos_limit for e in found):
+            found.append(d)
+    return np.array(found).reshape(-1, 3)
+
+
+def support_offsets(mesh, direction: np.ndarray, *, angle: float, bins: int = 400, share: float = 0.002) -> list[float]:
+    """Offsets along ``direction`` where much mesh area faces that direction.
+
+    The area of faces whose normal is within ``angle`` of +-``direction`` is binned
+    by the faces' offset; a bin holding at least ``share`` of the mesh area and no
+    less than its neighbours is a peak, and its area-weighted mean offset is
+    returned. These are the planes a detector missed (under noise, say): their faces
+    are there even if no primitive was fitted to them.
+    """
+    normals = np.asarray(mesh.face_normals)
+    facing = np.abs(normals @ direction) >= math.cos(angle)
+    if not facing.any():
+        return []
+    area = np.asarray(mesh.area_faces)[facing]
+    proj = np.asarray(mesh.triangles_center)[facing] @ direction
+    lo, hi = float(proj.min()), float(proj.max())
+    if hi - lo <= 0:
+        return [lo]
+    index = np.minimum(((proj - lo) / (hi - lo) * bins).astype(int), bins - 1)
+    weight = np.bincount(index, weights=area, minlength=bins)
+    moment = np.bincount(index, weights=area * proj, minlength=bins)
+    padded = np.r_[0.0, weight, 0.0]
+    peaks = np.flatnonzero((weight >= share * float(mesh.area)) & (weight >= padded[:-2]) & (weight >= padded[2:]))
+    return [float(moment[i] / weight[i]) for i in peaks]
+
+
+def anchor_planes(surfaces, mesh, patches, *, angle_tol: float) -> list[Plane]:
+    """Candidate auxiliary planes at the anchors of ``surfaces`` (module docstring).
+
+    Parameters
+    ----------
+    surfaces : sequence of Surface
+    mesh : trimesh.Trimesh
+    patches : list of (p_i,) int
+        ``surface_faces`` of each surface.
+    angle_tol : float
+        Radians; directions closer than this are merged, and "perpendicular" means
+        within this of 90 degrees.
+
+    Returns
+    -------
+    planes : list of Plane
+        Oriented along the canonical direction, in generation order (may repeat).
+    """
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    faces = np.asarray(mesh.faces)
+    dirs = surface_directions(surfaces, angle_tol)
+    box_dirs = np.concatenate([dirs, np.eye(3)]) if len(dirs) else np.eye(3)
+    sin_limit = math.sin(angle_tol)
+    out: list[Plane] = []
+
+    def add(direction, offset):
+        out.append(Plane(tuple(direction), float(offset)))
+
+    def perpendicular(axis):
+        return [d for d in dirs if abs(float(d @ axis)) <= sin_limit]
+
+    for d in box_dirs:
+        proj = vertices @ d
+        add(d, proj.min())
+        add(d, proj.max())
+        for offset in support_offsets(mesh, d, angle=math.radians(20.0)):
+            add(d, offset)
+    for surface, patch in zip(surfaces, patches):
+        patch_vertices = vertices[np.unique(faces[patch])] if len(patch) else np.zeros((0, 3))
+        if isinstance(surface, Sphere):
+            c = np.asarray(surface.center)
+            for d in dirs:
+                for shift in (-surface.radius, 0.0, surface.radius):
+                    add(d, c @ d + shift)
+        elif isinstance(surface, Torus):
+            c, a = np.asarray(surface.center), np.asarray(canonical_axis(surface.axis))
+            for shift in (-surface.minor_radius, 0.0, surface.minor_radius):
+                add(a, c @ a + shift)
+            for d in perpendicular(a):
+                add(d, c @ d)
+        elif isinstance(surface, (Cylinder, Cone)):
+            a = np.asarray(canonical_axis(surface.axis))
+            origin = np.asarray(surface.point if isinstance(surface, Cylinder) else surface.apex)
+            if len(patch_vertices):
+                s = patch_vertices @ a
+                add(a, s.min())
+                add(a, s.max())
+            if isinstance(surface, Cone):
+                add(a, origin @ a)
+            for d in perpendicular(a):
+                add(d, origin @ d)
+                if isinstance(surface, Cylinder):
+                    add(d, origin @ d - surface.radius)
+                    add(d, origin @ d + surface.radius)
+        elif isinstance(surface, Plane) and len(patch_vertices):
+            for d in perpendicular(np.asarray(surface.normal)):
+                proj = patch_vertices @ d
+                add(d, proj.min())
+                add(d, proj.max())
+    return out
+
+
+def distinct_planes(planes, existing, *, angle_tol: float, offset_tol: float) -> list[Plane]:
+    """``planes`` without repeats and without planes equal to one of ``existing``.
+
+    Two planes are equal when their normals agree up to sign within ``angle_tol`` and
+    their (sign-matched) offsets within ``offset_tol``; the first of equals is kept.
+    """
+    kept: list[Plane] = []
+    reference = [s for s in existing if isinstance(s, Plane)]
+    normals = np.zeros((len(reference) + len(planes), 3))
+    offsets = np.zeros(len(reference) + len(planes))
+    for i, p in enumerate(reference):
+        normals[i], offsets[i] = p.normal, p.offset
+    count = len(reference)
+    cos_limit = math.cos(angle_tol)
+    for plane in planes:
+        n = np.asarray(plane.normal)
+        dots = normals[:count] @ n
+        same = (np.abs(dots) >= cos_limit) & (np.abs(plane.offset - np.sign(dots) * offsets[:count]) <= offset_tol)
+        if not same.any():
+            kept.append(plane)
+            normals[count], offsets[count] = n, plane.offset
+            count += 1
+    return kept
+
+
+def misclassified(groups: np.ndarray, labels: np.ndarray) -> int:
+    """Samples disagreeing with their group's majority label."""
+    m = int(groups.max()) + 1 if len(groups) else 0
+    total = np.bincount(groups, minlength=m)
+    positive = np.bincount(groups, weights=labels.astype(float), minlength=m)
+    return int(np.minimum(positive, total - positive).sum())
+
+
+def _group_sums(values: np.ndarray, groups: np.ndarray, m: int) -> np.ndarray:
+    """``(m, c)`` column sums of ``values`` (n, c) per group id in ``groups`` (n,)."""
+    out = np.zeros((m, values.shape[1]), dtype=np.int64)
+    if not len(groups):
+        return out
+    order = np.argsort(groups, kind="stable")
+    ids, starts = np.unique(groups[order], return_index=True)
+    out[ids] = np.add.reduceat(values[order], starts, axis=0, dtype=np.int64)
+    return out
+
+
+def select_by_impurity(
+    candidates,
+    groups: np.ndarray,
+    points: np.ndarray,
+    labels: np.ndarray,
+    *,
+    max_planes: int,
+    min_gain: int,
+    max_memory: int,
+    seed: int,
+    max_rows: int = 20_000,
+) -> list[int]:
+    """Greedy choice of candidate planes that split impure CITs into pure ones.
+
+    Parameters
+    ----------
+    candidates : sequence of Plane, length c
+    groups : (n,) int
+        CIT of every sample under the current surfaces.
+    points : (n, 3) float
+    labels : (n,) bool
+    max_planes : int
+    min_gain : int
+        A plane is added only if it lowers the misclassified count by this many.
+    max_memory : int
+        Bytes for the candidates' sign matrix on the impure samples.
+    seed : int
+        Seeds the subsample of impure samples when there are more than fit.
+    max_rows : int
+        Most impure samples used to score the candidates.
+
+    Returns
+    -------
+    chosen : list of int
+        Indices into ``candidates``, in the order they were added.
+    """
+    labels = np.asarray(labels, dtype=bool)
+    if not len(candidates) or not len(points):
+        return []
+    total = np.bincount(groups)
+    positive = np.bincount(groups, weights=labels.astype(float))
+    rows = np.flatnonzero((np.minimum(positive, total - positive) > 0)[groups])
+    cap = min(max(int(max_memory) // (4 * len(candidates)), 1000), max_rows)
+    if len(rows) > cap:
+        rows = np.sort(np.random.default_rng(seed).choice(rows, cap, replace=False))
+    if not len(rows):
+        return []
+    cand_signs = sign_matrix(candidates, points[rows], max_memory=max_memory).astype(np.uint8)
+    sub_labels = labels[rows]
+    sub_groups = groups[rows]
+    chosen: list[int] = []
+    available = np.ones(len(candidates), dtype=bool)
+    for _ in range(max_planes):
+        # Only samples of impure groups can gain; pure groups stay pure when split.
+        _, local, tot = np.unique(sub_groups, return_inverse=True, return_counts=True)
+        local = local.ravel()
+        pos = np.bincount(local, weights=sub_labels.astype(float), minlength=len(tot))
+        impure = np.minimum(pos, tot - pos) > 0
+        keep = impure[local]
+        if not keep.any():
+            break
+        if not keep.all():
+            cand_signs, sub_labels, sub_groups = cand_signs[keep], sub_labels[keep], sub_groups[keep]
+            continue
+        tot1 = _group_sums(cand_signs, local, len(tot))
+        pos1 = _group_sums(cand_signs[sub_labels], local[sub_labels], len(tot))
+        tot0 = tot[:, None] - tot1
+        pos0 = pos[:, None] - pos1
+        current = float(np.minimum(pos, tot - pos).sum())
+        after = (np.minimum(pos1, tot1 - pos1) + np.minimum(pos0, tot0 - pos0)).sum(axis=0)
+        gain = np.where(available, current - after, -np.inf)
+        best = int(np.argmax(gain))
+        if gain[best] < min_gain:
+            break
+        chosen.append(best)
+        available[best] = False
+        _, sub_groups = np.unique(sub_groups * 2 + cand_signs[:, best], return_inverse=True)
+        sub_groups = sub_groups.ravel()
+    return chosen
+
+
+def auxiliary_planes(
+    surfaces,
+    mesh,
+    *,
+    points,
+    labels,
+    signs=None,
+    patches=None,
+    face_labels=None,
+    max_planes: int = 64,
+    min_gain: int = 4,
+    angle_tol: float = math.radians(0.5),
+    offset_tol: float | None = None,
+    max_memory: int = 1 << 30,
+    max_candidates: int = 2000,
+    seed: int = 0,
+) -> tuple[Plane, ...]:
+    """Auxiliary planes that make ``surfaces`` describe the mesh (module docstring).
+
+    Parameters
+    ----------
+    surfaces : sequence of Surface
+        The detected surfaces.
+    mesh : trimesh.Trimesh
+    points : (n, 3) float
+        Volume samples.
+    labels : (n,) bool
+        Their inside/outside labels.
+    signs : (n, k) bool, optional
+        ``sign_matrix(surfaces, points)`` if already computed.
+    patches : list of (p_i,) int, optional
+        ``surface_faces`` of each surface (computed if not given).
+    face_labels : (F,) int, optional
+        The detector's face labels, used to compute ``patches``.
+    max_planes, min_gain : int
+        At most ``max_planes`` are added, each removing ``min_gain`` misclassified
+        samples or more.
+    angle_tol : float
+        Radians, for "parallel" and "the same direction".
+    offset_tol : float, optional
+        Length under which two parallel planes are the same; default 1e-4 of the
+        bounding-box diagonal.
+    max_memory : int
+        Bytes for the candidate evaluation.
+    max_candidates : int
+        Most candidates scored (the first in generation order: bounding box,
+        then anchors in surface order).
+    seed : int
+
+    Returns
+    -------
+    planes : tuple of Plane
+        In the order they were chosen.
+    """
+    surfaces = list(surfaces)
+    pts = np.asarray(points, dtype=float)
+    lab = np.asarray(labels, dtype=bool)
+    diag = float(np.linalg.norm(np.ptp(np.asarray(mesh.bounds, float), axis=0)))
+    if offset_tol is None:
+        offset_tol = 1e-4 * diag
+    if patches is None:
+        patches = surface_faces(surfaces, mesh, tol=1e-3 * diag, face_labels=face_labels)
+    candidates = distinct_planes(
+        anchor_planes(surfaces, mesh, patches, angle_tol=angle_tol),
+        surfaces,
+        angle_tol=angle_tol,
+        offset_tol=offset_tol,
+    )[:max_candidates]
+    if signs is None:
+        signs = sign_matrix(surfaces, pts, max_memory=max_memory)
+    _, groups, _ = group_signs(signs)
+    chosen = select_by_impurity(
+        candidates, groups, pts, lab, max_planes=max_planes, min_gain=min_gain, max_memory=max_memory, seed=seed
+    )
+    return tuple(candidates[i] for i in chosen)
+
+
+__all__ = [
+    "support_offsets",
+    "surface_faces",
+    "surface_directions",
+    "anchor_planes",
+    "distinct_planes",
+    "misclassified",
+    "select_by_impurity",
+    "auxiliary_planes",
+]

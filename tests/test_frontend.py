@@ -1,0 +1,145 @@
+"""The front end end to end: describability, determinism, Algorithm 1, bad input, CLI."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from csgsynth.csg import Ball, Box, CappedCone, Leaf, inside, surfaces
+from csgsynth.csg.mesh import to_trimesh
+from csgsynth.errors import InputError
+from csgsynth.geometry.frontend import FrontendOptions, build_problem, describability_error, naive_inside
+from csgsynth.synth.naive import naive_tree
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = REPO.parent / "shared/benchmarks/inversecsg"
+FAST = FrontendOptions(cell=0.02, surface_spacing=0.01)
+
+
+@pytest.fixture(scope="module")
+def model():
+    """An L-block with a through hole, a boss and a ball half sunk into it."""
+    tree = Leaf(Box.from_bounds([0, 0, 0], [4, 2, 1])) | Leaf(Box.from_bounds([0, 0, 0], [1, 2, 3]))
+    tree = tree - Leaf(CappedCone((2.5, 1, -1), (0, 0, 1), 3, 0.4, 0.4, fragments=64))
+    tree = tree | Leaf(CappedCone((3.3, 1, 1), (0, 0, 1), 0.8, 0.3, 0.3, fragments=64))
+    tree = tree | Leaf(Ball((1.6, 1.0, 1.0), 0.5, fragments=48))
+    return tree, to_trimesh(tree)
+
+
+@pytest.fixture(scope="module")
+def result(model):
+    tree, mesh = model
+    return build_problem(mesh, seed=0, options=FAST, detection=surfaces(tree))
+
+
+def test_algorithm_1_reproduces_the_model(model, result):
+    tree, mesh = model
+    # With the surfaces the model was built from, only the tessellation differs.
+    assert describability_error(result.problem, mesh, n=200_000, seed=1) <= 0.01
+    # And against the analytic solid itself (independent of the mesh).
+    points = np.random.default_rng(2).uniform(result.problem.bbox[0], result.problem.bbox[1], (100_000, 3))
+    truth = inside(tree, points)
+    assert np.count_nonzero(naive_inside(result.problem, points) != truth) / truth.sum() <= 0.01
+    # The problem's own CITs are labelled as the analytic solid labels their representatives,
+    # except for CITs inside the tessellation gap (impure or tiny).
+    agree = inside(tree, result.problem.points) == result.problem.labels
+    assert result.problem.counts[~agree].sum() <= 0.01 * result.problem.counts.sum()
+
+
+def test_naive_inside_is_the_naive_tree(result):
+    problem = result.problem
+    tree = naive_tree(problem)
+    points = np.random.default_rng(3).uniform(problem.bbox[0], problem.bbox[1], (20_000, 3))
+    np.testing.assert_array_equal(naive_inside(problem, points), inside(tree, points))
+
+
+def test_the_problem_is_consistent(result):
+    problem = result.problem
+    assert problem.signs.shape == (len(problem.points), len(problem.surfaces))
+    assert np.all(problem.segments[problem.labels] >= 0) and np.all(problem.segments[~problem.labels] == -1)
+    assert np.bincount(problem.segments[problem.labels]).max() <= FAST.max_segment_size
+    assert result.stats["detected_surfaces"] + result.stats["auxiliary_planes"] == len(problem.surfaces)
+    assert result.stats["solids"].get("capped_cone", 0) == 2 and result.stats["solids"].get("ball", 0) == 1
+    assert set(result.timings) >= {"detect", "sample", "auxiliary", "cit", "solids", "segment", "total"}
+
+
+def test_same_seed_gives_a_byte_identical_problem(model, result, tmp_path):
+    tree, mesh = model
+    again = build_problem(mesh, seed=0, options=FAST, detection=surfaces(tree))
+    other = build_problem(mesh, seed=1, options=FAST, detection=surfaces(tree))
+    result.problem.save(tmp_path / "a.json")
+    again.problem.save(tmp_path / "b.json")
+    other.problem.save(tmp_path / "c.json")
+    assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
+    assert (tmp_path / "a.json").read_bytes() != (tmp_path / "c.json").read_bytes()
+
+
+def test_bad_meshes_are_refused():
+    box = trimesh.creation.box()
+    open_box = trimesh.Trimesh(box.vertices, box.faces[:-1], process=False)
+    with pytest.raises(InputError, match="not closed"):
+        build_problem(open_box, detection=())
+    tiny = trimesh.Trimesh(box.vertices, box.faces[:3], process=False)
+    with pytest.raises(InputError, match="at least 4 faces"):
+        build_problem(tiny, detection=())
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "csgsynth.cli", *map(str, args)], capture_output=True, text=True,
+                          timeout=300, cwd=REPO)
+
+
+def test_cli_refuses_an_open_mesh_with_exit_2(tmp_path):
+    box = trimesh.creation.box()
+    trimesh.Trimesh(box.vertices, box.faces[:-2], process=False).export(tmp_path / "open.off")
+    done = _cli("detect", tmp_path / "open.off", "-o", tmp_path / "p.json")
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "p.json").exists()
+
+
+def test_cli_refuses_a_tiny_point_cloud_with_exit_2(tmp_path):
+    np.savetxt(tmp_path / "few.xyz", np.random.default_rng(0).uniform(0, 1, (50, 3)))
+    done = _cli("detect", tmp_path / "few.xyz", "-o", tmp_path / "p.json")
+    assert done.returncode == 2, done.stderr
+    assert "100 points" in done.stderr or "[scan]" in done.stderr
+    assert not (tmp_path / "p.json").exists()
+
+
+def test_cli_detect_writes_the_same_problem_for_the_same_seed(tmp_path):
+    tree = Leaf(Box.from_bounds([0, 0, 0], [3, 2, 1])) - Leaf(Box.from_bounds([1, 0.5, 0.5], [2, 1.5, 2]))
+    to_trimesh(tree).export(tmp_path / "pocket.off")
+    outs = []
+    for name in ("a.json", "b.json"):
+        done = _cli("detect", tmp_path / "pocket.off", "-o", tmp_path / name, "--seed", "3")
+        assert done.returncode == 0, done.stderr
+        assert "CITs" in done.stdout
+        outs.append((tmp_path / name).read_bytes())
+    assert outs[0] == outs[1]
+    done = _cli("detect", tmp_path / "pocket.off", "-o", tmp_path / "a.json")
+    assert done.returncode == 2  # never overwritten without --force
+    from csgsynth.problem import Problem
+
+    problem = Problem.load(tmp_path / "a.json")
+    points = np.random.default_rng(0).uniform(problem.bbox[0], problem.bbox[1], (50_000, 3))
+    truth = inside(tree, points)
+    assert np.count_nonzero(naive_inside(problem, points) != truth) / truth.sum() <= 0.01
+
+
+@pytest.mark.benchmark_data
+@pytest.mark.skipif(not DATA.is_dir(), reason="benchmark data missing")
+def test_ground_truth_surfaces_describe_model_145():
+    from csgsynth.csg.scad import read_scad
+    from csgsynth.geometry.io import load_mesh
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mesh = load_mesh(DATA / "145/csg_high_res.off")
+    truth = surfaces(read_scad(DATA / "145/csg.scad"))
+    result = build_problem(mesh, seed=0, options=FAST, detection=truth)
+    assert describability_error(result.problem, mesh, n=200_000, seed=1) <= 0.01

@@ -1,0 +1,85 @@
+"""Point-cloud input: bad input, the missing-extra message, and scans of benchmark meshes."""
+
+from __future__ import annotations
+
+import os
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from csgsynth.errors import InputError
+from csgsynth.geometry import pointcloud
+from csgsynth.geometry.pointcloud import check_points, is_point_cloud_file
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = REPO.parent / "shared/benchmarks/inversecsg"
+HAS_OPEN3D = __import__("importlib").util.find_spec("open3d") is not None
+
+
+def test_too_few_or_flat_points_are_refused():
+    with pytest.raises(InputError, match="at least 100 points"):
+        check_points(np.zeros((99, 3)))
+    flat = np.random.default_rng(0).uniform(0, 1, (500, 3))
+    flat[:, 2] = 0.5
+    with pytest.raises(InputError, match="flat"):
+        check_points(flat)
+    bad = np.random.default_rng(0).uniform(0, 1, (500, 3))
+    bad[3, 1] = np.nan
+    with pytest.raises(InputError, match="non-finite"):
+        check_points(bad)
+
+
+def test_without_open3d_the_message_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "open3d", None)  # makes `import open3d` fail
+    with pytest.raises(InputError, match=r"\[scan\]"):
+        pointcloud.require_open3d()
+    with pytest.raises(InputError, match=r"\[scan\]"):
+        pointcloud.reconstruct_surface(np.random.default_rng(0).uniform(0, 1, (500, 3)))
+
+
+def test_point_cloud_files_are_told_from_meshes(tmp_path):
+    box = trimesh.creation.box()
+    box.export(tmp_path / "mesh.ply")
+    trimesh.PointCloud(box.vertices).export(tmp_path / "cloud.ply")
+    np.savetxt(tmp_path / "cloud.xyz", box.vertices)
+    assert not is_point_cloud_file(tmp_path / "mesh.ply")
+    assert is_point_cloud_file(tmp_path / "cloud.ply")
+    assert is_point_cloud_file(tmp_path / "cloud.xyz")
+    assert not is_point_cloud_file(tmp_path / "mesh.off")
+
+
+@pytest.mark.scan
+@pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
+def test_poisson_reconstruction_is_closed_and_close_to_the_shape():
+    from csgsynth.geometry.labels import label_points
+
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
+    points, _ = trimesh.sample.sample_surface(sphere, 5000, seed=0)
+    mesh = pointcloud.reconstruct_surface(points, depth=6)
+    assert mesh.is_watertight and mesh.volume > 0
+    q = np.random.default_rng(1).uniform(-1.2, 1.2, (50_000, 3))
+    truth = np.linalg.norm(q, axis=1) <= 1.0
+    assert np.count_nonzero(label_points(mesh, q) != truth) / truth.sum() <= 0.03
+
+
+@pytest.mark.scan
+@pytest.mark.slow
+@pytest.mark.benchmark_data
+@pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
+@pytest.mark.skipif(not DATA.is_dir(), reason="benchmark data missing")
+@pytest.mark.skipif(not os.environ.get("CSGSYNTH_SCAN_BENCH"), reason="minutes per model (detection on a Poisson surface); set CSGSYNTH_SCAN_BENCH=1")
+@pytest.mark.parametrize("model", ["011", "096", "145"])
+def test_a_scan_of_a_benchmark_mesh_gives_a_describable_problem(model):
+    from csgsynth.geometry.frontend import describability_error
+    from csgsynth.geometry.io import load_mesh
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mesh = load_mesh(DATA / model / "csg_high_res.off")
+    points, _ = trimesh.sample.sample_surface(mesh, 20_000, seed=0)
+    result = pointcloud.build_problem_from_points(points, seed=0)
+    assert describability_error(result.problem, mesh, n=200_000, seed=1) <= 0.03
