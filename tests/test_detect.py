@@ -1,0 +1,171 @@
+"""Known-answer detection on generated meshes, determinism, noise, remeshing, benchmark."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from csgsynth.csg.surfaces import Cone, Cylinder
+from csgsynth.errors import InputError
+from csgsynth.geometry.detect import detect_surfaces
+from csgsynth.geometry.selection import same_surface
+from csgsynth.geometry.tolerances import Tolerances
+from detect_meshes import ball, box, capped_cylinder, frustum, moved, ring
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared/benchmarks/inversecsg"
+# Coarser than the default sampling keeps these tests fast; the answers are the same.
+TOL = Tolerances(spacing=0.01)
+
+
+def kinds(detection):
+    return Counter(s.kind for s in detection.surfaces)
+
+
+def within(value, truth, rel=0.005):
+    return abs(value - truth) <= rel * abs(truth)
+
+
+def test_a_box_gives_six_outward_planes():
+    mesh, matrix = moved(box((2.0, 3.0, 4.0)), seed=1)
+    det = detect_surfaces(mesh, seed=0, tolerances=TOL)
+    assert kinds(det) == {"plane": 6}
+    center = matrix[:3, 3]
+    for i, plane in enumerate(det.surfaces):
+        assert plane.f(center[None])[0] < 0  # the solid is on the inside
+        faces = det.face_labels == i
+        assert np.all(mesh.face_normals[faces] @ np.asarray(plane.normal) > 1 - 1e-9)
+        assert np.allclose(plane.f(mesh.triangles[faces].reshape(-1, 3)), 0.0, atol=1e-9)
+    assert np.all(det.face_labels >= 0)
+    # Offsets are the half sizes (in some order, twice each).
+    offsets = sorted(abs(p.offset - np.dot(p.normal, center)) for p in det.surfaces)
+    assert np.allclose(offsets, [1, 1, 1.5, 1.5, 2, 2], atol=1e-9)
+
+
+def test_a_capped_cylinder_gives_one_cylinder_and_two_planes():
+    mesh, matrix = moved(capped_cylinder(radius=1.5, height=4.0, segments=96), seed=2)
+    det = detect_surfaces(mesh, seed=0, tolerances=TOL)
+    assert kinds(det) == {"cylinder": 1, "plane": 2}
+    cyl = next(s for s in det.surfaces if isinstance(s, Cylinder))
+    truth = Cylinder((0, 0, 0), (0, 0, 1), 1.5).transformed(matrix)
+    assert within(cyl.radius, 1.5)
+    assert abs(np.dot(cyl.axis, truth.axis)) > math.cos(math.radians(0.1))
+    assert same_surface(cyl, truth, diag=float(np.linalg.norm(mesh.extents)), angle=0.1, offset=0.001, radius=0.005)
+
+
+def test_a_twelve_gon_prism_is_a_cylinder():
+    det = detect_surfaces(capped_cylinder(radius=1.0, height=3.0, segments=12), seed=0, tolerances=TOL)
+    assert kinds(det) == {"cylinder": 1, "plane": 2}
+    assert np.all(det.face_labels >= 0)
+
+
+def test_a_cone_is_recovered():
+    mesh, matrix = moved(frustum(r_bottom=2.0, r_top=0.5, height=4.0), seed=3)
+    det = detect_surfaces(mesh, seed=0, tolerances=TOL)
+    assert kinds(det) == {"cone": 1, "plane": 2}
+    cone = next(s for s in det.surfaces if isinstance(s, Cone))
+    # Radius 2 at z = -2 shrinking to 0.5 at z = 2: apex at z = 2 + 0.5 / tan.
+    half = math.atan(1.5 / 4.0)
+    apex = matrix[:3, :3] @ np.array([0, 0, 2 + 0.5 / math.tan(half)]) + matrix[:3, 3]
+    assert within(cone.half_angle, half)
+    assert np.linalg.norm(np.asarray(cone.apex) - apex) < 0.005 * 2 + 1e-9
+    assert np.dot(cone.axis, matrix[:3, :3] @ np.array([0, 0, -1])) > math.cos(math.radians(0.1))
+
+
+def test_a_sphere_is_recovered():
+    mesh, matrix = moved(ball(radius=2.0), seed=4)
+    det = detect_surfaces(mesh, seed=0, tolerances=TOL)
+    assert kinds(det) == {"sphere": 1}
+    sphere = det.surfaces[0]
+    assert within(sphere.radius, 2.0)
+    assert np.linalg.norm(np.asarray(sphere.center) - matrix[:3, 3]) < 0.005 * 2
+
+
+def test_a_torus_is_recovered():
+    mesh, matrix = moved(ring(major=2.0, minor=0.6), seed=5)
+    det = detect_surfaces(mesh, seed=0, tolerances=TOL)
+    assert kinds(det) == {"torus": 1}
+    torus = det.surfaces[0]
+    assert within(torus.major_radius, 2.0) and within(torus.minor_radius, 0.6)
+    assert np.linalg.norm(np.asarray(torus.center) - matrix[:3, 3]) < 0.005 * 2
+    assert abs(np.dot(torus.axis, matrix[:3, 2])) > math.cos(math.radians(0.1))
+
+
+def test_the_same_seed_gives_identical_surfaces():
+    mesh = capped_cylinder(radius=1.0, height=2.0, segments=48)
+    a = detect_surfaces(mesh, seed=7, tolerances=TOL)
+    b = detect_surfaces(mesh, seed=7, tolerances=TOL)
+    assert a.surfaces == b.surfaces
+    assert np.array_equal(a.face_labels, b.face_labels)
+
+
+def _subdivided(mesh, times):
+    verts, faces = mesh.vertices, mesh.faces
+    for _ in range(times):
+        verts, faces = trimesh.remesh.subdivide(verts, faces)
+    return trimesh.Trimesh(verts, faces, process=True)
+
+
+def test_a_noisy_box_gives_six_planes():
+    mesh = _subdivided(box((2.0, 3.0, 4.0)), 4)
+    diag = float(np.linalg.norm(mesh.extents))
+    rng = np.random.default_rng(0)
+    noisy = trimesh.Trimesh(mesh.vertices + rng.normal(0, 0.01 * diag / math.sqrt(3), mesh.vertices.shape),
+                            mesh.faces, process=False)
+    det = detect_surfaces(noisy, seed=0, tolerances=Tolerances(spacing=0.01, noise=0.01))
+    assert kinds(det) == {"plane": 6}
+    for plane in det.surfaces:
+        axis = int(np.argmax(np.abs(plane.normal)))
+        assert abs(plane.normal[axis]) > math.cos(math.radians(2))
+        assert abs(abs(plane.offset) - (1.0, 1.5, 2.0)[axis]) < 0.01 * diag
+
+
+def test_a_remeshed_input_gives_the_same_primitives():
+    mesh = capped_cylinder(radius=1.5, height=3.0, segments=60)
+    base = detect_surfaces(mesh, seed=0, tolerances=TOL)
+    fine = detect_surfaces(_subdivided(mesh, 1), seed=0, tolerances=TOL)
+    diag = float(np.linalg.norm(mesh.extents))
+    assert kinds(fine) == kinds(base)
+    for s in fine.surfaces:
+        assert any(same_surface(s, t, diag=diag) for t in base.surfaces)
+
+
+def test_bad_arguments_are_input_errors():
+    with pytest.raises(InputError, match="runs"):
+        detect_surfaces(box(), runs=0)
+    with pytest.raises(InputError, match="kinds"):
+        detect_surfaces(box(), kinds=("plane", "ellipsoid"))
+    with pytest.raises(InputError, match="min_points"):
+        Tolerances(min_points=1)
+
+
+@pytest.mark.benchmark_data
+@pytest.mark.skipif(not (DATA / "145").is_dir(), reason="benchmark data not found")
+def test_model_145_ground_truth_surfaces_are_detected():
+    from csgsynth.csg.evaluate import surfaces as tree_surfaces
+    from csgsynth.csg.scad import read_scad
+    from csgsynth.geometry.io import load_model
+    from csgsynth.geometry.ransac_fit import residuals
+
+    mesh = load_model(DATA / "145" / "csg_high_res.off").mesh
+    det = detect_surfaces(mesh, seed=0)
+    diag = float(np.linalg.norm(mesh.extents))
+    area = mesh.area_faces
+    verts = mesh.triangles.reshape(-1, 3)
+    carrying = 0
+    for surface in tree_surfaces(read_scad(DATA / "145" / "csg.scad")):
+        p = surface.params()
+        row = {"plane": lambda: [*p["normal"], p["offset"]],
+               "cylinder": lambda: [*p["point"], *p["axis"], p["radius"]]}[surface.kind]()
+        dist = residuals(surface.kind, np.array([row]), verts)[0][0].reshape(-1, 3)
+        if area[np.all(dist < 1e-4 * diag, axis=1)].sum() < 1e-4 * area.sum():
+            continue  # hidden: an auxiliary plane's job
+        carrying += 1
+        assert any(same_surface(surface, d, diag=diag) for d in det.surfaces), surface
+    assert carrying > 20
+    # 60-gon prisms become cylinders, not facet planes.
+    assert kinds(det)["cylinder"] >= 10 and kinds(det)["plane"] < 30
