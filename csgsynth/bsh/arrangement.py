@@ -1,0 +1,287 @@
+"""A voxel arrangement of halfspace boundaries: cells and the faces between them.
+
+The paper (Du et al. 2021, 7) polygonizes every halfspace and computes a mesh
+arrangement (over 5 s for 17 halfspaces). We discretize instead: a uniform grid of
+cubic voxels over a box, each voxel labelled by the sign vector of its centre over the
+surfaces (as for CITs); a *cell* is a 6-connected component of voxels sharing one sign
+vector, and the arrangement's boundary patches are made of the voxel faces between
+two cells. Cells smaller than a voxel are lost, and a boundary is a staircase whose
+faces are within half a voxel of the true surface; :mod:`csgsynth.bsh.patches` turns
+the faces into patches with normal-corrected areas.
+
+2D is the same code with ``dims=2``: a single layer of voxels (a slab of thickness 1
+at z = 0), faces only along x and y, so a face's "area" is a length. Surfaces must then
+be invariant along z (planes with ``normal[2] == 0``, cylinders along z).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_array
+from scipy.sparse.csgraph import connected_components
+
+from ..csg.surfaces import Cylinder, Plane, Surface, evaluate_surfaces
+from ..errors import InputError
+
+# Voxel centres evaluated per batch, so (batch, k) floats stay small.
+_CHUNK = 1 << 16
+# Default grid size: about this many voxels per side of an equally big cube (see grid_for_box).
+DEFAULT_RESOLUTION = 64
+# Border of empty voxels kept around the solid's box on every side, in voxels.
+PAD_VOXELS = 2
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """A uniform grid of cubic voxels.
+
+    Attributes
+    ----------
+    origin : (3,) float
+        Centre of voxel ``(0, 0, 0)``.
+    spacing : float
+        Edge length of a voxel.
+    shape : tuple of int
+        Voxels per axis, length 3; ``shape[2] == 1`` when ``dims == 2``.
+    dims : int
+        2 or 3: the axes along which faces (and the domain border) exist.
+    """
+
+    origin: np.ndarray
+    spacing: float
+    shape: tuple[int, int, int]
+    dims: int
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+    @property
+    def face_area(self) -> float:
+        """Area of one voxel face (a length in 2D: the slab has thickness 1)."""
+        return self.spacing ** 2 if self.dims == 3 else self.spacing
+
+    def centers(self, voxels: np.ndarray | None = None) -> np.ndarray:
+        """``(n, 3)`` centres of the flat voxel indices ``voxels`` (default all)."""
+        if voxels is None:
+            voxels = np.arange(self.size)
+        ijk = np.stack(np.unravel_index(np.asarray(voxels), self.shape), axis=1)
+        return self.origin + ijk * self.spacing
+
+    def voxel_of(self, points: np.ndarray) -> np.ndarray:
+        """``(n,)`` flat index of the voxel holding each point, -1 outside the grid."""
+        pts = np.asarray(points, dtype=float)
+        ijk = np.floor((pts - self.origin) / self.spacing + 0.5).astype(np.int64)
+        if self.dims == 2:
+            ijk[:, 2] = 0
+        ok = np.all((ijk >= 0) & (ijk < np.asarray(self.shape)), axis=1)
+        flat = np.full(len(pts), -1, dtype=np.int64)
+        flat[ok] = np.ravel_multi_index(tuple(ijk[ok].T), self.shape)
+        return flat
+
+    def to_json(self) -> dict:
+        return {"origin": self.origin.tolist(), "spacing": self.spacing, "shape": list(self.shape), "dims": self.dims}
+
+
+def grid_for_box(bbox, resolution: int = DEFAULT_RESOLUTION, dims: int = 3) -> Grid:
+    """The grid of cubic voxels over ``bbox``, padded by :data:`PAD_VOXELS` on every side.
+
+    Parameters
+    ----------
+    bbox : (2, 3) float
+        The box the solid lies in (min corner, max corner); z is ignored in 2D.
+    resolution : int
+        The grid has about as many voxels as a cube of ``resolution`` voxels per side
+        (at least 8), spread over the box's shape: a cubic box gets ``resolution``
+        per side, a flat one finer voxels (at most ``4 * resolution`` on its longest side).
+    dims : int
+        2 or 3.
+    """
+    box = np.asarray(bbox, dtype=float)
+    if box.shape != (2, 3) or not np.all(np.isfinite(box)) or np.any(box[1, :dims] <= box[0, :dims]):
+        raise InputError(f"the domain box must be a finite (2, 3) array with min < max, got {box.tolist()}")
+    if dims not in (2, 3):
+        raise InputError(f"dims must be 2 or 3, got {dims}")
+    if int(resolution) != resolution or resolution < 8:
+        raise InputError(f"resolution must be an integer >= 8, got {resolution}")
+    extent = box[1, :dims] - box[0, :dims]
+    # As many voxels as a cube of `resolution` per side would have, so a flat or thin
+    # solid gets finer voxels; at most 4 * resolution along the longest side.
+    by_count = float(np.prod(extent) ** (1.0 / dims)) / (int(resolution) - 2 * PAD_VOXELS)
+    spacing = max(by_count, float(extent.max()) / (4 * int(resolution)))
+    counts = np.ceil(extent / spacing - 1e-9).astype(int) + 2 * PAD_VOXELS
+    mid = (box[0] + box[1]) / 2
+    shape = tuple(int(c) for c in counts) + ((1,) if dims == 2 else ())
+    origin = mid.copy()
+    origin[:dims] = mid[:dims] - (counts - 1) * spacing / 2
+    if dims == 2:
+        origin[2] = 0.0
+    return Grid(origin=origin, spacing=spacing, shape=shape, dims=dims)
+
+
+def check_planar(surfaces) -> None:
+    """InputError unless every surface is invariant along z (a 2D line or circle)."""
+    for i, s in enumerate(surfaces):
+        if isinstance(s, Plane) and abs(s.normal[2]) < 1e-9:
+            continue
+        if isinstance(s, Cylinder) and abs(abs(s.axis[2]) - 1.0) < 1e-9:
+            continue
+        raise InputError(
+            f"surface {i} ({s.kind}) is not a 2D curve: in 2D use planes with normal z = 0 "
+            "and cylinders along z"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Arrangement:
+    """Cells of a voxel arrangement and the faces between different cells.
+
+    Attributes
+    ----------
+    grid : Grid
+    surfaces : tuple of Surface, length k
+    voxel_cell : (N,) int
+        Cell of every voxel.
+    cell_signs : (m, k) bool
+        Sign vector (inside each surface) of every cell.
+    cell_voxels : (m,) int
+        Voxels per cell.
+    cell_border : (m,) bool
+        Cells touching the border of the grid (they must stay outside the solid).
+    face_lo, face_hi : (F,) int
+        The two voxels of each face between different cells, ``face_hi = face_lo`` plus
+        one step along ``face_axis``.
+    face_axis : (F,) int
+    """
+
+    grid: Grid
+    surfaces: tuple[Surface, ...]
+    voxel_cell: np.ndarray
+    cell_signs: np.ndarray
+    cell_voxels: np.ndarray
+    cell_border: np.ndarray
+    face_lo: np.ndarray
+    face_hi: np.ndarray
+    face_axis: np.ndarray
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.cell_signs)
+
+    @property
+    def face_cells(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(F,)`` cells on the low and the high side of every face."""
+        return self.voxel_cell[self.face_lo], self.voxel_cell[self.face_hi]
+
+    def face_centers(self, faces: np.ndarray | None = None) -> np.ndarray:
+        """``(n, 3)`` centres of the faces (default all)."""
+        sel = slice(None) if faces is None else faces
+        return (self.grid.centers(self.face_lo[sel]) + self.grid.centers(self.face_hi[sel])) / 2
+
+
+def voxel_signs(surfaces, grid: Grid) -> np.ndarray:
+    """``(N, k) bool``: each voxel centre inside each surface's halfspace, evaluated in chunks."""
+    out = np.empty((grid.size, len(surfaces)), dtype=bool)
+    for start in range(0, grid.size, _CHUNK):
+        stop = min(start + _CHUNK, grid.size)
+        out[start:stop] = evaluate_surfaces(list(surfaces), grid.centers(np.arange(start, stop))) <= 0.0
+    return out
+
+
+def _axis_pairs(shape: tuple[int, ...], axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices of every pair of voxels adjacent along ``axis``."""
+    index = np.arange(int(np.prod(shape))).reshape(shape)
+    lo = [slice(None)] * 3
+    hi = [slice(None)] * 3
+    lo[axis] = slice(0, -1)
+    hi[axis] = slice(1, None)
+    return index[tuple(lo)].ravel(), index[tuple(hi)].ravel()
+
+
+def build_arrangement(surfaces, grid: Grid, signs: np.ndarray | None = None) -> Arrangement:
+    """The voxel arrangement of ``surfaces`` on ``grid``.
+
+    Parameters
+    ----------
+    surfaces : sequence of Surface, length k
+    grid : Grid
+    signs : (N, k) bool, optional
+        Precomputed :func:`voxel_signs`.
+
+    Returns
+    -------
+    Arrangement
+        Cells are numbered in the order of their first voxel, so the result is
+        deterministic.
+    """
+    surfaces = tuple(surfaces)
+    if grid.dims == 2:
+        check_planar(surfaces)
+    if signs is None:
+        signs = voxel_signs(surfaces, grid)
+    n = grid.size
+    if signs.shape[1]:
+        packed = np.ascontiguousarray(np.packbits(signs, axis=1))
+        keys = packed.view(np.dtype((np.void, packed.shape[1]))).ravel()
+        _, sign_id = np.unique(keys, return_inverse=True)
+        sign_id = sign_id.ravel()
+    else:
+        sign_id = np.zeros(n, dtype=np.int64)
+    pairs = [_axis_pairs(grid.shape, a) for a in range(grid.dims)]
+    rows, cols = [], []
+    for lo, hi in pairs:
+        same = sign_id[lo] == sign_id[hi]
+        rows.append(lo[same])
+        cols.append(hi[same])
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
+    graph = coo_array((np.ones(len(r), dtype=np.int8), (r, c)), shape=(n, n)).tocsr()
+    _, component = connected_components(graph, directed=False)
+    # Renumber cells by first voxel: independent of scipy's internal order.
+    _, first, voxel_cell = np.unique(component, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    voxel_cell = rank[voxel_cell.ravel()]
+    first = first[order]
+    cell_voxels = np.bincount(voxel_cell, minlength=len(first))
+    border = np.zeros(grid.shape, dtype=bool)
+    for a in range(grid.dims):
+        idx = [slice(None)] * 3
+        idx[a] = 0
+        border[tuple(idx)] = True
+        idx[a] = -1
+        border[tuple(idx)] = True
+    cell_border = np.zeros(len(first), dtype=bool)
+    cell_border[voxel_cell[border.ravel()]] = True
+    face_lo, face_hi, face_axis = [], [], []
+    for a, (lo, hi) in enumerate(pairs):
+        diff = voxel_cell[lo] != voxel_cell[hi]
+        face_lo.append(lo[diff])
+        face_hi.append(hi[diff])
+        face_axis.append(np.full(int(diff.sum()), a, dtype=np.int8))
+    return Arrangement(
+        grid=grid,
+        surfaces=surfaces,
+        voxel_cell=voxel_cell,
+        cell_signs=signs[first],
+        cell_voxels=cell_voxels,
+        cell_border=cell_border,
+        face_lo=np.concatenate(face_lo),
+        face_hi=np.concatenate(face_hi),
+        face_axis=np.concatenate(face_axis),
+    )
+
+
+__all__ = [
+    "DEFAULT_RESOLUTION",
+    "PAD_VOXELS",
+    "Grid",
+    "grid_for_box",
+    "check_planar",
+    "Arrangement",
+    "voxel_signs",
+    "build_arrangement",
+]
