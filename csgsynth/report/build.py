@@ -120,18 +120,22 @@ def minimizers_section(inputs: ReportInputs) -> str:
     if not data:
         return ""
     lines = ["## Minimizers (Friedrich et al. 2020 pipeline)", ""]
-    summary = data.get("summary")
-    if isinstance(summary, dict) and summary:
-        names = sorted(summary)
-        keys = sorted({k for v in summary.values() if isinstance(v, dict) for k in v})
-        lines.append(markdown_table(["minimizer", *keys], [[n, *(summary[n].get(k) for k in keys)] for n in names]))
-        lines.append("")
-    table2 = inputs.published.get("friedrich_2020", {}).get("table2_rso_ms_ds1", {})
-    if table2:
-        lines += ["Published remaining-solid times (ms, Friedrich et al. Table 2, data set 1):", ""]
-        methods = sorted({m for v in table2.values() for m in v})
-        lines.append(markdown_table(["model", *methods], [[k, *(v.get(m) for m in methods)] for k, v in table2.items()]))
-        lines.append("")
+    for part, title in (("inflated", "Inflated ground-truth trees"), ("shipped", "InverseCSG's shipped trees")):
+        summary = data.get(part)
+        if isinstance(summary, dict) and summary:
+            keys = [k for k in ("runs", "valid", "recovered_le_original", "mean_original", "mean_nodes_in",
+                                "mean_nodes_out", "mean_pipeline_seconds") if any(k in v for v in summary.values())]
+            lines += [f"{title}:", "", markdown_table(["minimizer", *keys],
+                                                      [[n, *(v.get(k) for k in keys)] for n, v in summary.items()]), ""]
+    qubo = data.get("qubo")
+    if isinstance(qubo, dict) and "instances" in qubo:
+        lines += [f"- QUBO set cover reached the exact optimum on {qubo.get('optimal')} of {qubo.get('instances')} "
+                  f"instances with at most {qubo.get('max_primes')} prime implicants.", ""]
+    table2 = data.get("table2")
+    if isinstance(table2, dict) and table2:
+        rows = [[k, v.get("our_model"), v.get("paper_ms"), v.get("ours_direct_ms"), v.get("ratio")] for k, v in table2.items()]
+        lines += ["Times beside Friedrich et al. Table 2 (data set 1; ms):", "",
+                  markdown_table(["paper model / minimizer", "our tree", "paper ms", "ours ms", "ratio"], rows), ""]
     return "\n".join(lines) + "\n"
 
 
@@ -190,7 +194,7 @@ def plots(inputs: ReportInputs, rows: list[list], out: Path) -> list[str]:
             plt.close(fig)
             written.append(name)
     points = (inputs.minimizers or {}).get("runs", [])
-    if points:
+    if isinstance(points, list) and points:
         fig, ax = plt.subplots(figsize=(5.5, 3.6))
         for name in sorted({p.get("minimizer") for p in points}):
             mine = [p for p in points if p.get("minimizer") == name and p.get("seconds") is not None]

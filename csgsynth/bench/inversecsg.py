@@ -1,0 +1,121 @@
+"""The InverseCSG benchmark: one task per model, run isolated, results resumable.
+
+``run_model`` is the task (it runs in a child interpreter, see :mod:`.isolate`);
+``benchmark_tasks`` lists the models; ``markdown_table`` renders the results beside
+InverseCSG's own trees (counted by the same counter) and the ground truth.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+# The 50 models the paper counts (README of the data folder).
+MODELS = (
+    "011 039 041 056 060 067 068 081 082 091 096 101 107 109 112 114 117 123 126 127 128 129 130 131 133 "
+    "139 140 142 143 144 145 146 147 148 150 152 153 155 156 157 158 159 160 161 162 167 168 169 170 176"
+).split()
+
+TASK = "csgsynth.bench.inversecsg:run_model"
+
+
+def default_data_dir() -> Path | None:
+    """``../shared/benchmarks/inversecsg`` beside the source checkout, when it exists."""
+    here = Path(__file__).resolve().parents[2]
+    candidate = here.parent / "shared" / "benchmarks" / "inversecsg"
+    return candidate if candidate.is_dir() else None
+
+
+def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int = 1, backend: str = "sat",
+              volume_samples: int = 1_000_000, trees_dir: str | None = None) -> dict:
+    """Synthesize one benchmark model and measure it; returns a JSON-able row."""
+    import resource
+
+    from ..csg.evaluate import node_count
+    from ..csg.scad import read_scad
+    from ..csg.serialize import dumps
+    from ..geometry.io import load_mesh
+    from ..metrics import hausdorff_rel, rel_volume_error
+    from ..synth.run import synthesize
+
+    folder = Path(folder)
+    row: dict = {"model": folder.name, "seed": seed, "timeout": timeout, "backend": backend, "jobs": jobs}
+    for name, key in (("sketch_final.scad", "inversecsg_nodes"), ("csg.scad", "gt_nodes")):
+        if (folder / name).exists():
+            row[key] = node_count(read_scad(folder / name))
+    try:
+        mesh = load_mesh(folder / "csg_high_res.off")
+    except Exception:  # noqa: BLE001 - some benchmark meshes touch themselves along an edge
+        import trimesh
+
+        mesh = trimesh.load(folder / "csg_high_res.off", process=False, force="mesh")
+        row["mesh_note"] = "loaded without validation (non-manifold edges)"
+    start = time.perf_counter()
+    result = synthesize(mesh, seed=seed, timeout=timeout, jobs=jobs, backend=backend, volume_samples=volume_samples)
+    row["seconds"] = time.perf_counter() - start
+    row.update(result.metrics)
+    row["timing"] = result.info["timing"]
+    row["fallback_parts"] = result.fallback_segments
+    for key, compute in (("rel_volume_error", lambda: rel_volume_error(result.tree, mesh)),
+                         ("hausdorff_rel", lambda: hausdorff_rel(result.tree, mesh, seed=seed))):
+        try:
+            row[key] = float(compute())
+        except Exception as exc:  # noqa: BLE001 - a metric failure is reported, not fatal
+            row[key] = None
+            row[f"{key}_error"] = f"{type(exc).__name__}: {exc}"
+    if trees_dir:
+        path = Path(trees_dir) / f"{folder.name}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(dumps(result.tree))
+        row["tree_path"] = str(Path("trees") / path.name)
+    row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return row
+
+
+def benchmark_tasks(data: Path, models: list[str] | None, **options):
+    """One runner task per model folder that exists under ``data``."""
+    from ..errors import InputError
+    from .runner import Task
+
+    chosen = models or MODELS
+    missing = [m for m in chosen if not (data / m / "csg_high_res.off").exists()]
+    if missing:
+        raise InputError(f"models not found under {data}: {' '.join(missing)}")
+    return [Task(m, TASK, {"folder": str(data / m), **options}) for m in chosen]
+
+
+def markdown_table(records: dict[str, dict]) -> str:
+    """The per-model table and a totals line."""
+    def fmt(value, spec):
+        return "–" if value is None else format(value, spec)
+
+    head = ("| model | status | nodes | InverseCSG | truth | valid | rel. vol. err | Hausdorff | front s | synth s "
+            "| total s | optimal / parts | fallback |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    done = []
+    for model, r in records.items():
+        if r.get("status") != "ok":
+            lines.append(f"| {model} | {r.get('status')}: {str(r.get('error', ''))[:50]} |" + " |" * 11)
+            continue
+        done.append(r)
+        t = r.get("timing", {})
+        front = sum(v for k, v in t.items() if k not in ("synth", "simplify", "validate", "total"))
+        lines.append(
+            f"| {model} | ok | {r['nodes']} | {fmt(r.get('inversecsg_nodes'), 'd')} | {fmt(r.get('gt_nodes'), 'd')} "
+            f"| {r.get('valid')} | {fmt(r.get('rel_volume_error'), '.3%')} | {fmt(r.get('hausdorff_rel'), '.3%')} "
+            f"| {front:.1f} | {t.get('synth', 0):.1f} | {t.get('total', 0):.1f} "
+            f"| {r.get('optimal_segments')} / {r.get('parts')} | {r.get('fallback_segments')} |")
+    if done:
+        paired = [r for r in done if r.get("inversecsg_nodes")]
+        lines += ["", (
+            f"{len(done)} models: mean nodes {sum(r['nodes'] for r in done) / len(done):.1f}"
+            + (f" (InverseCSG {sum(r['inversecsg_nodes'] for r in paired) / len(paired):.1f})" if paired else "")
+            + f", above InverseCSG: {sum(r['nodes'] > r['inversecsg_nodes'] for r in paired)}"
+            + f", valid: {sum(bool(r.get('valid')) for r in done)}"
+            + f", rel. volume error > 1%: {sum((r.get('rel_volume_error') or 0) > 0.01 for r in done)}"
+            + f", slowest {max(r['timing'].get('total', 0) for r in done):.0f} s"
+            + f", peak RSS {max(r.get('peak_rss_mb') or 0 for r in done):.0f} MB")]
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["MODELS", "run_model", "benchmark_tasks", "markdown_table", "default_data_dir"]
