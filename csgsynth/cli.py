@@ -20,6 +20,14 @@ COMMAND_MODULES = (
     "info",
     "render",
     "convert",
+    "detect",
+    "minimize",
+    "inflate",
+    "backends",
+    "synthesize",
+    "bsh",
+    "bench",
+    "report",
 )
 
 EXIT_OK = 0

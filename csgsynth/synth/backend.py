@@ -1,0 +1,79 @@
+"""Synthesis backends: one protocol, a registry, capabilities declared as data.
+
+A backend opens a :class:`Session` on a tree template; a session takes constrained
+samples incrementally and answers SAT / UNSAT / unknown within a time limit. The SAT
+(PySAT, CaDiCaL) and SMT (z3) encodings both decode to the same program type, so
+CEGIS is written once against this protocol.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from ..encodings.template import Step, Template
+from ..errors import InputError
+
+
+class Session(Protocol):
+    def add_sample(self, key, literal_row: np.ndarray, label: bool) -> None: ...
+
+    def solve(self, time_limit: float) -> bool | None: ...
+
+    def program(self) -> tuple[Step, ...]: ...
+
+    def close(self) -> None: ...
+
+
+class SynthesisBackend(Protocol):
+    name: str
+
+    def session(self, template: Template, *, seed: int = 0) -> Session: ...
+
+
+@dataclass(frozen=True)
+class Backend:
+    """A registered backend: its name, what it can do, and its session factory."""
+
+    name: str
+    description: str
+    open: Callable[[Template, int], Session]
+    incremental: bool = True
+    time_limit: bool = True
+    proves_optimum: bool = True
+
+    def session(self, template: Template, *, seed: int = 0) -> Session:
+        return self.open(template, seed)
+
+
+def _sat(template: Template, seed: int) -> Session:
+    from ..encodings.sat import SatSession
+
+    return SatSession(template)
+
+
+def _smt(template: Template, seed: int) -> Session:
+    from ..encodings.smt import SmtSession
+
+    return SmtSession(template, seed=seed)
+
+
+BACKENDS: dict[str, Backend] = {
+    "sat": Backend("sat", "CNF over an IDPool, CaDiCaL 1.9.5 through PySAT (incremental)", _sat),
+    "smt": Backend("smt", "integer choices and Boolean values in z3 (incremental)", _smt),
+}
+
+
+def get_backend(name: str) -> Backend:
+    """The registered backend called ``name``; InputError naming the choices otherwise."""
+    if name == "qubo" and name not in BACKENDS:
+        from . import qubo_backend  # noqa: F401  (registers itself; here so worker processes see it too)
+    try:
+        return BACKENDS[name]
+    except KeyError:
+        raise InputError(f"unknown synthesis backend {name!r}; choose one of {', '.join(sorted(BACKENDS))}") from None
+
+
+__all__ = ["Session", "SynthesisBackend", "Backend", "BACKENDS", "get_backend"]

@@ -1,0 +1,445 @@
+"""Algorithm 3 of InverseCSG: divide and conquer over HAC segments.
+
+A *part* is a set of positive CITs; its tree must contain the part's positives and
+exclude *every* negative CIT (Theorem 6.1); other parts' positives are don't-cares,
+so the union of the part trees is valid. The first part is all positives; a part
+whose CEGIS attempt fails in its time budget is split in two (groups of whole HAC
+segments first, then halves of one segment's CITs, along the principal axis); a
+single CIT, or an exhausted deadline, falls back to Algorithm 1. Attempts run in
+parallel processes; each is deterministic given its inputs and the results are
+combined in part order, so ``jobs`` does not change the answer (unless a time limit
+strikes, which depends on the machine).
+
+Literal restriction (to keep encodings small, since each extra literal and leaf
+makes the UNSAT proofs dearer): a part's encoding sees the solid candidates whose
+value varies over the part's positives and the negatives *near* it (inside the
+part's bounding box grown by half its diagonal; a literal constant there separates
+nothing there), plus halfspace literals added surface by surface, greedily, until no
+negative anywhere has the same literal values as a positive of the part. That makes
+the part describable over its literals (so a tree exists and Algorithm 1 over them
+is valid), while leaving out the many surfaces that only matter elsewhere. CEGIS
+still checks every negative. The price: a part's tree is minimal over its literal
+set, not over all literals, and ``optimal`` in a record means exactly that.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..csg.evaluate import leaf_count, node_count
+from ..csg.tree import EMPTY, Intersection, Node, Union
+from ..encodings.template import Literals, distinct_columns, program_tree
+from ..errors import InputError
+from ..problem import Problem
+from .cegis import cegis
+from .naive import naive_tree
+
+
+@dataclass(frozen=True)
+class DivideOptions:
+    """Parameters of divide and conquer.
+
+    Attributes
+    ----------
+    backend : str
+        ``"sat"`` or ``"smt"``.
+    jobs : int
+        Worker processes (1: in this process).
+    attempt_time : float
+        Seconds one CEGIS attempt on one (sub)segment may take before it is split.
+    size_time : float or None
+        Seconds per leaf count inside an attempt before the next size is tried (best
+        effort; the part is then not marked optimal). None: exact deepening.
+    max_leaves : int
+        Largest template tried (the paper's Sketch setup allows 32 nodes, 16 leaves).
+    deadline : float or None
+        Wall-clock time (``time.time()``) after which unfinished parts fall back.
+    seed : int
+    neighbourhood : float
+        Growth of a segment's box, in units of its diagonal, when choosing literals.
+    """
+
+    backend: str = "sat"
+    jobs: int = 1
+    attempt_time: float = 20.0
+    size_time: float | None = 5.0
+    max_leaves: int = 16
+    deadline: float | None = None
+    seed: int = 0
+    neighbourhood: float = 0.5
+
+
+@dataclass(frozen=True)
+class SegmentRecord:
+    """What happened to one (sub)segment.
+
+    ``path`` names it: the HAC id, then ``.0`` / ``.1`` per split. ``status`` is
+    ``solved``, ``fallback`` (Algorithm 1: budget gone, single CIT that failed, or
+    worker crash; ``reason`` says which) or ``split``. ``used``: the part's tree is
+    in the final union (a split part is used when its own greedy Algorithm-1 cover
+    is smaller than the union of its halves' trees).
+    """
+
+    segment: int
+    path: str
+    positives: int
+    literals: int
+    status: str
+    leaves: int
+    optimal: bool
+    proven_lower: int
+    samples: int
+    rounds: int
+    seconds: float
+    reason: str = ""
+    used: bool = False
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+# The literal matrix is sent to each worker once, not once per segment.
+_STATE: dict = {}
+
+
+def _init_worker(state: dict) -> None:
+    _STATE.clear()
+    _STATE.update(state)
+
+
+def segment_groups(problem: Problem) -> dict[int, np.ndarray]:
+    """Positive CIT indices per HAC segment id; unsegmented positives form segment 0."""
+    positives = problem.positive
+    ids = np.asarray(problem.segments)[positives]
+    if np.all(ids < 0):
+        return {0: positives} if len(positives) else {}
+    groups = {int(s): positives[ids == s] for s in np.unique(ids[ids >= 0])}
+    loose = positives[ids < 0]
+    if len(loose):
+        groups[int(max(groups) + 1)] = loose
+    return groups
+
+
+def divide_and_conquer(problem: Problem, literals: Literals, options: DivideOptions = DivideOptions()) -> tuple[Node, list[SegmentRecord]]:
+    """Algorithm 3: try all positives at once, split what fails, union the parts' trees.
+
+    A part is a set of positive CITs. The first attempt covers every positive; a part
+    that fails is split into two groups of whole HAC segments (by the principal axis
+    of the segments' centres), and a part within one segment into two halves of its
+    CITs; one CIT, or an exhausted deadline, falls back to Algorithm 1. Attempts run
+    in ``options.jobs`` processes; results are collected in part order, so the tree
+    does not depend on ``jobs``.
+
+    Returns
+    -------
+    tree : Node
+    records : list of SegmentRecord
+        One per attempted or fallen-back part, ordered by path.
+    """
+    if options.jobs < 1:
+        raise InputError(f"jobs must be at least 1, got {options.jobs}")
+    groups = segment_groups(problem)
+    segment_of = -np.ones(len(problem.points), int)
+    for sid, members in groups.items():
+        segment_of[members] = sid
+    state = {
+        "values": literals.values,
+        "nodes": literals.nodes,
+        "surface_index": literals.surface_index,
+        "labels": np.asarray(problem.labels, bool),
+        "counts": np.asarray(problem.counts, float),
+        "points": np.asarray(problem.points, float),
+        "segment_of": segment_of,
+        "problem": problem,
+        "options": options,
+    }
+    if not groups:
+        return EMPTY, []
+    root = np.sort(np.concatenate(list(groups.values())))
+    done: dict[str, tuple[Node, SegmentRecord]] = {}
+    records: list[SegmentRecord] = []
+    _init_worker(state)
+    try:
+        if options.jobs == 1:
+            queue = [("0", root)]
+            while queue:
+                path, part = queue.pop(0)
+                queue += _settle(path, part, _attempt(path, part), done, records)
+        else:
+            _run_parallel(state, root, options, done, records)
+        tree, used = _assemble("0", done)
+    finally:
+        _STATE.clear()
+    records = [dataclasses.replace(r, used=r.path in used) for r in sorted(records, key=lambda r: _path_key(r.path))]
+    return tree, records
+
+
+def _assemble(path: str, done: dict) -> tuple[Node, set[str]]:
+    """The smaller of a split part's own greedy cover and the union of its halves' trees.
+
+    The union is pruned on the part's constrained CITs first: a half's tree need not
+    cover what its sibling covers, which the halves, solved apart, could not know.
+    """
+    tree, record, part = done[path]
+    if record.status != "split":
+        return tree, {path}
+    halves = [_assemble(child, done) for child in (f"{path}.0", f"{path}.1") if child in done]
+    union = _pruned(Union(*(t for t, _ in halves)), np.concatenate([part, np.flatnonzero(~_STATE["labels"])]))
+    if node_count(tree) <= node_count(union):
+        return tree, {path}
+    return union, set().union(*(u for _, u in halves))
+
+
+def _path_key(path: str) -> tuple[int, ...]:
+    return tuple(int(x) for x in path.split("."))
+
+
+def _run_parallel(state, root, options, done, records) -> None:
+    with ProcessPoolExecutor(max_workers=options.jobs, initializer=_init_worker, initargs=(state,)) as pool:
+        pending = {pool.submit(_attempt, "0", root): ("0", root)}
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(finished, key=lambda f: _path_key(pending[f][0])):
+                path, part = pending.pop(future)
+                try:
+                    outcome = future.result()
+                except BrokenProcessPool as exc:
+                    outcome = _crash_outcome(path, part, f"worker process died ({exc})")
+                except Exception as exc:  # noqa: BLE001 - a failed part must not lose the others
+                    outcome = _crash_outcome(path, part, f"worker failed: {type(exc).__name__}: {exc}")
+                for child_path, child in _settle(path, part, outcome, done, records):
+                    try:
+                        pending[pool.submit(_attempt, child_path, child)] = (child_path, child)
+                    except BrokenProcessPool as exc:
+                        _settle(child_path, child, _crash_outcome(child_path, child, f"worker pool broken ({exc})"), done, records)
+
+
+def _crash_outcome(path: str, part: np.ndarray, reason: str):
+    tree = _algorithm1(part, np.zeros(0, int))
+    record = SegmentRecord(_part_segment(part), path, len(part), len(_STATE["problem"].surfaces), "fallback",
+                           0, False, 0, 0, 0, 0.0, reason)
+    return ("fallback", tree, record)
+
+
+def _part_segment(part: np.ndarray) -> int:
+    ids = np.unique(_STATE["segment_of"][part])
+    return int(ids[0]) if len(ids) == 1 else -1
+
+
+def _settle(path, part, outcome, done, records) -> list[tuple[str, np.ndarray]]:
+    """Record an attempt's outcome; return the sub-parts to attempt next."""
+    kind, tree, record = outcome
+    records.append(record)
+    done[path] = (tree, record, part)
+    if kind in ("solved", "fallback"):
+        return []
+    return [(f"{path}.{k}", half) for k, half in enumerate(split_part(_STATE["points"], _STATE["segment_of"], part))]
+
+
+def _attempt(path: str, positives: np.ndarray):
+    """One CEGIS attempt on a part: ``("solved" | "fallback" | "split", tree, record)``."""
+    options: DivideOptions = _STATE["options"]
+    values, labels = _STATE["values"], _STATE["labels"]
+    start = time.monotonic()
+    negatives = np.flatnonzero(~labels)
+    columns = relevant_columns(values, _STATE["points"], positives, negatives, _STATE["surface_index"], options.neighbourhood, _STATE["counts"])
+    remaining = np.inf if options.deadline is None else options.deadline - time.time()
+    base = dict(segment=_part_segment(positives), path=path, positives=len(positives), literals=len(columns))
+    if remaining <= 0.05:
+        record = SegmentRecord(**base, status="fallback", leaves=0, optimal=False, proven_lower=0,
+                               samples=0, rounds=0, seconds=time.monotonic() - start, reason="time budget exhausted")
+        return ("fallback", _algorithm1(positives, columns), record)
+    # The greedy cover is valid and cheap; CEGIS only looks for strictly smaller trees.
+    rows = np.concatenate([positives, negatives])
+    greedy = _pruned(_algorithm1(positives, columns), rows)
+    bound = max(1, min(options.max_leaves, leaf_count(greedy) - 1))
+    limit = min(options.attempt_time, remaining)
+    result = cegis(values[np.ix_(rows, columns)], labels[rows], _STATE["counts"][rows], backend=options.backend,
+                   max_leaves=bound, time_limit=limit, seed=options.seed,
+                   size_time=None if options.size_time is None else min(options.size_time, limit))
+    stats = dict(leaves=result.leaves, optimal=result.optimal, proven_lower=result.proven_lower,
+                 samples=result.samples, rounds=result.rounds, seconds=time.monotonic() - start)
+    if result.solved:
+        nodes = tuple(_STATE["nodes"][j] for j in columns)
+        tree = nodes[result.literal] if result.program is None else program_tree(nodes, result.program)
+        return ("solved", tree, SegmentRecord(**base, status="solved", **stats))
+    if result.status == "too_large" and result.proven_lower > bound:
+        # Every smaller size is UNSAT: the greedy cover is minimal over these literals.
+        stats.update(leaves=leaf_count(greedy), optimal=True)
+        return ("solved", greedy, SegmentRecord(**base, status="solved", **stats, reason="greedy cover, proven minimal"))
+    if len(positives) == 1 or (options.deadline is not None and time.time() >= options.deadline):
+        why = "single CIT" if len(positives) == 1 else "time budget exhausted"
+        record = SegmentRecord(**base, status="fallback", **stats, reason=f"{why}, cegis {result.status}")
+        return ("fallback", greedy, record)
+    # Split; the greedy cover stays the answer if the halves do no better.
+    return ("split", greedy, SegmentRecord(**base, status="split", **stats, reason=f"cegis {result.status}"))
+
+
+def _pruned(tree: Node, rows: np.ndarray) -> Node:
+    """``tree`` with what the part's constrained CITs do not need removed (section 7)."""
+    from .simplify import normalize, prune
+
+    points, labels = _STATE["points"][rows], _STATE["labels"][rows]
+    return normalize(prune(tree, points, labels))
+
+
+def relevant_columns(values, points, positives, negatives, surface_index, neighbourhood: float, counts=None) -> np.ndarray:
+    """Literal columns for one part (see the module docstring for why this is enough).
+
+    The solid literals varying near the part, then halfspace literals chosen greedily
+    (both sides of one surface at a time) until no negative shares a positive's
+    values: the fewest literals that make the part describable, which keeps the
+    encoding small; the tree is minimal over this set.
+
+    Parameters
+    ----------
+    values : (m, c) bool
+    points : (m, 3) float
+    positives, negatives : (p,), (q,) int
+    surface_index : (c,) int
+    neighbourhood : float
+    counts : (m,) float, optional
+        Volume weights of the clashes the greedy choice removes first.
+
+    Returns
+    -------
+    columns : (c',) int, increasing
+    """
+    m = len(values)
+    lo, hi = points[positives].min(axis=0), points[positives].max(axis=0)
+    grow = neighbourhood * float(np.linalg.norm(hi - lo)) + 1e-9
+    near = negatives[np.all((points[negatives] >= lo - grow) & (points[negatives] <= hi + grow), axis=1)]
+    local = np.zeros(m, bool)
+    local[positives] = True
+    local[near] = True
+    varying = distinct_columns(values, local)
+    constrained = np.zeros(m, bool)
+    constrained[positives] = True
+    constrained[negatives] = True
+    # Deduplicate on every constrained row, so no two kept columns are interchangeable there.
+    kept = varying[distinct_columns(values[:, varying], constrained)] if len(varying) else varying
+    weights = np.ones(m) if counts is None else np.asarray(counts, float)
+    solids = [int(j) for j in kept if surface_index[j] < 0]
+    chosen = _greedy_surfaces(values, positives, negatives, solids, kept, surface_index, weights)
+    if chosen is None:  # the kept set cannot separate: fall back to every halfspace literal
+        chosen = _greedy_surfaces(values, positives, negatives, solids, np.flatnonzero(surface_index >= 0), surface_index, weights)
+    if chosen is None:  # nothing separates some pair (impossible for distinct CITs): use all
+        chosen = [int(j) for j in np.flatnonzero(surface_index >= 0)]
+    return np.asarray(sorted(set(solids) | set(chosen)), int)
+
+
+def _clash(groups: np.ndarray, column: np.ndarray | None, labels: np.ndarray, weights: np.ndarray) -> float:
+    """Weighted (positive, negative) pairs in the same group after splitting by ``column``.
+
+    ``groups`` are compact ids of rows with equal values on the columns chosen so far.
+    The product weight strictly drops whenever a column separates any pair, so the
+    greedy choice never stalls while a separating surface exists.
+    """
+    key = groups * 2 + (0 if column is None else column.astype(int))
+    size = 2 * (int(groups.max()) + 1) if len(groups) else 0
+    pos = np.bincount(key, weights=weights * labels, minlength=size)
+    neg = np.bincount(key, weights=weights * ~labels, minlength=size)
+    return float((pos * neg).sum())
+
+
+def _greedy_surfaces(values, positives, negatives, solids, pool, surface_index, weights):
+    """Halfspace literal columns added surface by surface until nothing clashes (None if stuck)."""
+    rows = np.concatenate([positives, negatives])
+    labels = np.r_[np.ones(len(positives), bool), np.zeros(len(negatives), bool)]
+    w = np.asarray(weights, float)[rows]
+    by_surface: dict[int, list[int]] = {}
+    for j in pool:
+        if surface_index[j] >= 0:
+            by_surface.setdefault(int(surface_index[j]), []).append(int(j))
+    groups = np.zeros(len(rows), int)
+    for j in solids:
+        groups = np.unique(groups * 2 + values[rows, j], return_inverse=True)[1].ravel()
+    clash = _clash(groups, None, labels, w)
+    chosen: list[int] = []
+    while clash > 0:
+        best = None
+        for surface, members in by_surface.items():
+            score = _clash(groups, values[rows, members[0]], labels, w)
+            if best is None or score < best[0]:
+                best = (score, surface)
+        if best is None or best[0] >= clash:
+            return None
+        members = by_surface.pop(best[1])
+        groups = np.unique(groups * 2 + values[rows, members[0]], return_inverse=True)[1].ravel()
+        chosen += members
+        clash = best[0]
+    return chosen
+
+
+def split_part(points: np.ndarray, segment_of: np.ndarray, positives: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two groups of whole HAC segments, or two halves of a single segment's CITs.
+
+    Both split at the median (by CIT count) along the principal axis of the points
+    (segment centres for a multi-segment part); deterministic.
+    """
+    ids = segment_of[positives]
+    segments = np.unique(ids)
+    if len(segments) > 1:
+        centres = np.array([points[positives[ids == s]].mean(axis=0) for s in segments])
+        sizes = np.array([np.sum(ids == s) for s in segments])
+        order = _principal_order(centres, segments)
+        cumulative = np.cumsum(sizes[order])
+        cut = int(np.clip(np.searchsorted(cumulative, cumulative[-1] / 2.0), 0, len(order) - 2)) + 1
+        first = np.isin(ids, segments[order[:cut]])
+        return np.sort(positives[first]), np.sort(positives[~first])
+    order = _principal_order(points[positives], positives)
+    half = len(order) // 2
+    return np.sort(positives[order[:half]]), np.sort(positives[order[half:]])
+
+
+def _principal_order(pts: np.ndarray, tiebreak: np.ndarray) -> np.ndarray:
+    """Order of ``pts`` along their principal axis (sign fixed), ties by ``tiebreak``."""
+    if len(pts) < 2:
+        return np.arange(len(pts))
+    pts = np.asarray(pts, float)
+    centered = pts - pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(centered, full_matrices=False)
+    axis = vt[0] * np.sign(vt[0][np.argmax(np.abs(vt[0]))])
+    return np.lexsort((tiebreak, centered @ axis))
+
+
+def _algorithm1(positives: np.ndarray, columns: np.ndarray) -> Node:
+    """Algorithm 1 with short terms: a union of intersections of literals.
+
+    Each term is the intersection of literals true at one uncovered positive CIT,
+    chosen greedily (the part's literals first) until it excludes every negative;
+    a term is valid by construction (a CIT's own literals exclude every other CIT)
+    and it may cover further positives, which then need no term of their own.
+    """
+    values, labels, nodes = _STATE["values"], _STATE["labels"], _STATE["nodes"]
+    negatives = np.flatnonzero(~labels)
+    # Every literal may serve (deduplication may have kept a solid for a halfspace's column).
+    preferred = set(int(j) for j in columns)
+    order = np.array(sorted(range(values.shape[1]), key=lambda j: (j not in preferred, j)), int)
+    covered = np.zeros(len(positives), bool)
+    terms: list[Node] = []
+    for i, p in enumerate(positives):
+        if covered[i]:
+            continue
+        candidates = order[values[p, order]]
+        left = negatives
+        chosen: list[int] = []
+        while len(left):
+            excluded = (~values[np.ix_(left, candidates)]).sum(axis=0)
+            best = int(np.argmax(excluded))  # first maximum: the part's literals win ties
+            if excluded[best] == 0:  # cannot happen for distinct CITs; keep the full term
+                return naive_tree(_STATE["problem"], positives)
+            chosen.append(int(candidates[best]))
+            left = left[values[left, candidates[best]]]
+        terms.append(nodes[chosen[0]] if len(chosen) == 1 else Intersection(*(nodes[j] for j in chosen)))
+        covered |= np.all(values[np.ix_(positives, chosen)], axis=1) if chosen else True
+    return terms[0] if len(terms) == 1 else Union(*terms)
+
+
+__all__ = ["DivideOptions", "SegmentRecord", "segment_groups", "divide_and_conquer", "relevant_columns", "split_part"]

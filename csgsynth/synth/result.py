@@ -1,0 +1,71 @@
+"""The result of ``synthesize``: the tree, its metrics, per-stage timings, per-segment records."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..csg.tree import Node
+from ..problem import Problem
+from .divide import SegmentRecord
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """A synthesized tree and how it was obtained.
+
+    Attributes
+    ----------
+    tree : Node
+    problem : Problem
+        What synthesis saw (surfaces, solids, CITs).
+    metrics : dict
+        ``nodes``, ``primitives``, ``valid`` (no CIT representative and no volume
+        sample in a pure CIT classified against its label), ``cit_errors``,
+        ``volume_samples``, ``volume_errors``, ``volume_mesh_disagreements`` (samples
+        where the mesh itself disagrees with its pure CIT's label), ``segments``, ``optimal_segments``, ``fallback_segments``,
+        ``timed_out``, and, when a mesh is known, error metrics added by callers.
+    info : dict
+        ``info["timing"]``: seconds per stage (``detect``, ``cit``, ... from the front
+        end, ``synth``, ``simplify``, ``validate``, ``total``); options and front-end
+        statistics.
+    segments : tuple of SegmentRecord
+    """
+
+    tree: Node
+    problem: Problem
+    metrics: dict
+    info: dict = field(default_factory=dict)
+    segments: tuple[SegmentRecord, ...] = ()
+
+    @property
+    def fallback_segments(self) -> list[str]:
+        return [r.path for r in self.segments if r.used and r.status == "fallback"]
+
+    def summary(self) -> str:
+        """A one-screen human summary."""
+        m = self.metrics
+        timing = self.info.get("timing", {})
+        lines = [
+            f"nodes {m['nodes']}  primitives {m['primitives']}  valid {m['valid']}"
+            f"  (CIT errors {m['cit_errors']}, volume-sample errors {m['volume_errors']} of {m['volume_samples']};"
+            f" mesh disagrees with a pure CIT's label at {m.get('volume_mesh_disagreements', 0)})",
+            f"segments {m['segments']}  optimal {m['optimal_segments']}  fell back {m['fallback_segments']}"
+            + ("  [time limit reached]" if m.get("timed_out") else ""),
+        ]
+        if "rel_volume_error" in m:
+            lines.append(f"rel. volume error {m['rel_volume_error']:.4%}  hausdorff {m.get('hausdorff_rel', float('nan')):.4%}")
+        if self.fallback_segments:
+            lines.append("fallback (Algorithm 1): " + ", ".join(
+                f"{r.path} ({r.reason})" for r in self.segments if r.used and r.status == "fallback"))
+        lines.append("time  " + "  ".join(f"{k} {v:.2f}s" for k, v in timing.items()))
+        return "\n".join(lines)
+
+    def to_json(self) -> dict:
+        return {
+            "metrics": self.metrics,
+            "info": self.info,
+            "segments": [r.to_json() for r in self.segments],
+        }
+
+
+__all__ = ["Result"]

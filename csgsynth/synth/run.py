@@ -1,0 +1,209 @@
+"""``synthesize``: a model in, a compact valid CSG tree out (InverseCSG sections 4-7).
+
+Stages: the geometry front end (a mesh or SCAD model to a :class:`Problem`), divide
+and conquer with CEGIS per part (Algorithms 2-3, Algorithm 1 where a part fails or the
+time runs out), simplification, and validation on the CIT representatives and on
+seeded volume samples.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..csg.evaluate import bounds, inside, leaf_count, node_count
+from ..csg.solids import Box
+from ..csg.tree import Intersection, Leaf, Node
+from ..errors import InputError
+from ..geometry.cit import sign_matrix
+from ..problem import PROBLEM_KIND, Problem
+from .divide import DivideOptions, divide_and_conquer
+from .naive import naive_tree
+from .result import Result
+from .simplify import simplify
+
+
+def load_input(model, *, seed: int = 0, frontend_options=None, progress=None):
+    """``(problem, mesh or None, front-end timings, front-end stats)`` for any accepted model.
+
+    Parameters
+    ----------
+    model : Problem, trimesh.Trimesh, or path
+        A path may name a saved problem (``.json`` of kind ``csgsynth.problem``), a
+        mesh (``.off .stl .obj .ply``) or a tree (``.scad``, tree ``.json``).
+    """
+    if isinstance(model, Problem):
+        return model, None, {}, {}
+    mesh = None
+    if isinstance(model, (str, Path)):
+        path = Path(model)
+        if path.suffix.lower() == ".json" and path.is_file():
+            try:
+                kind = json.loads(path.read_text()).get("kind")
+            except (json.JSONDecodeError, AttributeError):
+                kind = None
+            if kind == PROBLEM_KIND:
+                return Problem.load(path), None, {}, {}
+        from ..geometry.io import load_model
+
+        mesh = load_model(path).mesh
+    elif hasattr(model, "vertices") and hasattr(model, "faces"):
+        mesh = model
+    else:
+        raise InputError(f"cannot synthesize from a {type(model).__name__}; pass a path, a trimesh or a Problem")
+    from ..geometry.frontend import FrontendOptions, build_problem
+
+    front = build_problem(mesh, seed=seed, options=frontend_options or FrontendOptions(), progress=progress)
+    return front.problem, mesh, dict(front.timings), dict(front.stats)
+
+
+def synthesize(
+    model,
+    *,
+    seed: int = 0,
+    timeout: float | None = None,
+    backend: str = "sat",
+    jobs: int = 1,
+    attempt_time: float = 8.0,
+    size_time: float | None = 2.5,
+    max_leaves: int = 16,
+    volume_samples: int = 1_000_000,
+    frontend_options=None,
+    progress=None,
+) -> Result:
+    """Synthesize a compact CSG tree for ``model``.
+
+    Parameters
+    ----------
+    model : path, trimesh.Trimesh or Problem
+    seed : int
+        Seeds the front end, the CEGIS sample choice and the validation samples.
+    timeout : float, optional
+        Wall budget in seconds for the front end, synthesis and simplification; on
+        expiry unfinished parts fall back to Algorithm 1 (the result says which)
+        and the best valid tree is returned. Validation runs after it.
+    backend : {"sat", "smt"}
+    jobs : int
+        Worker processes for the parts.
+    attempt_time, size_time, max_leaves
+        See :class:`~csgsynth.synth.divide.DivideOptions`.
+    volume_samples : int
+        Seeded uniform samples for validation against the mesh (0 to skip).
+    frontend_options : FrontendOptions, optional
+    progress : callable ``(stage, message)``, optional
+
+    Returns
+    -------
+    Result
+    """
+    start = time.perf_counter()
+    wall_start = time.time()
+    report = progress or (lambda stage, message: None)
+    if timeout is not None and not timeout > 0:
+        raise InputError(f"timeout must be positive, got {timeout}")
+    if jobs < 1:
+        raise InputError(f"jobs must be at least 1, got {jobs}")
+    problem, mesh, timing, stats = load_input(model, seed=seed, frontend_options=frontend_options, progress=report)
+    timing = {k: float(v) for k, v in timing.items() if k != "total"}
+    # Keep a tenth of the budget (at most 30 s) for simplification and validation.
+    deadline = None if timeout is None else wall_start + timeout - min(0.1 * timeout, 30.0)
+    from ..encodings.template import literals_from_problem
+
+    clock = time.perf_counter()
+    literals = literals_from_problem(problem)
+    report("synth", f"{len(problem.positive)} positive / {len(problem.negative)} negative CITs, {len(literals.nodes)} literals")
+    options = DivideOptions(backend=backend, jobs=jobs, attempt_time=attempt_time, size_time=size_time,
+                            max_leaves=max_leaves, deadline=deadline, seed=seed)
+    raw, records = divide_and_conquer(problem, literals, options)
+    timing["synth"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    if not np.array_equal(inside(raw, problem.points), problem.labels):  # pragma: no cover - a bug guard
+        bad = [r.path for r in records if r.status != "split"]
+        report("synth", f"the union of part trees misclassifies CITs (parts {bad}); using Algorithm 1")
+        raw = naive_tree(problem)
+    report("simplify", f"{node_count(raw)} nodes before simplification")
+    tree = simplify(raw, problem.points, problem.labels, solids=problem.solids)
+    tree = _bounded(tree, problem)
+    if not np.array_equal(inside(tree, problem.points), problem.labels):  # pragma: no cover - a bug guard
+        report("simplify", "simplified tree lost a label; using Algorithm 1")
+        tree = _bounded(naive_tree(problem), problem)
+    timing["simplify"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    cit_errors = int(np.sum(inside(tree, problem.points) != problem.labels))
+    volume_errors, checked, mesh_errors = (0, 0, 0)
+    if mesh is not None and volume_samples > 0:
+        report("validate", f"{volume_samples} volume samples")
+        volume_errors, checked, mesh_errors = volume_check(tree, problem, mesh, volume_samples, seed)
+    timing["validate"] = time.perf_counter() - clock
+    timing["total"] = time.perf_counter() - start
+    used = [r for r in records if r.used]
+    metrics = {
+        "nodes": node_count(tree),
+        "primitives": leaf_count(tree),
+        "nodes_before_simplify": node_count(raw),
+        "valid": cit_errors == 0 and volume_errors == 0,
+        "cit_errors": cit_errors,
+        "volume_samples": checked,
+        "volume_errors": volume_errors,
+        "volume_mesh_disagreements": mesh_errors,
+        "segments": len({int(s) for s in problem.segments if s >= 0}) or 1,
+        "parts": len(used),
+        "optimal_segments": sum(r.optimal for r in used),
+        "fallback_segments": sum(r.status == "fallback" for r in used),
+        "timed_out": any("time budget" in r.reason for r in records),
+    }
+    info = {"timing": timing, "frontend": stats,
+            "options": {"seed": seed, "timeout": timeout, "backend": backend, "jobs": jobs,
+                        "attempt_time": attempt_time, "size_time": size_time, "max_leaves": max_leaves}}
+    return Result(tree, problem, metrics, info, tuple(records))
+
+
+def _bounded(tree: Node, problem: Problem) -> Node:
+    """``tree`` clipped to the sampled box when it is unbounded (the clip is a node)."""
+    box = bounds(tree)
+    if box is not None and np.all(np.isfinite(box)):
+        return tree
+    clip = Leaf(Box.from_bounds(problem.bbox[0], problem.bbox[1]))
+    return Intersection(clip, tree)
+
+
+def volume_check(tree: Node, problem: Problem, mesh, n: int, seed: int) -> tuple[int, int, int]:
+    """Seeded volume samples in pure CITs that the tree classifies against their label.
+
+    Returns
+    -------
+    errors, checked, mesh_errors : int
+        ``errors``: samples whose tree value differs from the label of their (pure)
+        CIT; ``checked``: samples in pure CITs; ``mesh_errors``: of those, samples
+        whose tree value differs from the mesh's own inside test (nonzero where a CIT
+        the front end saw as pure is not: a sampling limit of the front end, which no
+        tree over these surfaces can fix).
+    """
+    from ..geometry.labels import label_points
+
+    rng = np.random.default_rng([seed, 7])
+    points = rng.uniform(problem.bbox[0], problem.bbox[1], (int(n), 3))
+    sample_keys = _row_keys(sign_matrix(problem.surfaces, points))
+    pure = np.flatnonzero(np.asarray(problem.impurity) == 0)
+    pure_keys = _row_keys(np.asarray(problem.signs, bool)[pure])
+    order = np.argsort(pure_keys)
+    where = np.clip(np.searchsorted(pure_keys[order], sample_keys), 0, max(len(pure) - 1, 0))
+    keep = (pure_keys[order][where] == sample_keys) if len(pure) else np.zeros(len(points), bool)
+    cit = pure[order[where[keep]]]
+    pts = points[keep]
+    values = inside(tree, pts)
+    errors = int(np.sum(values != np.asarray(problem.labels)[cit]))
+    mesh_errors = int(np.sum(values != label_points(mesh, pts)))
+    return errors, int(keep.sum()), mesh_errors
+
+
+def _row_keys(signs: np.ndarray) -> np.ndarray:
+    """One opaque key per row of an ``(n, k) bool`` matrix (rows equal iff keys equal)."""
+    packed = np.ascontiguousarray(np.packbits(signs, axis=1)) if signs.shape[1] else np.zeros((len(signs), 1), np.uint8)
+    return packed.view(np.dtype((np.void, packed.shape[1]))).ravel()
+
+
+__all__ = ["synthesize", "load_input", "volume_check"]

@@ -1,0 +1,83 @@
+"""SAT and SMT encodings agree with brute force on the minimal tree size."""
+
+import numpy as np
+import pytest
+
+from csgsynth.csg.evaluate import inside, node_count
+from csgsynth.csg.surfaces import Plane
+from csgsynth.csg.tree import Difference, Intersection, Leaf, Union
+from csgsynth.encodings.template import Template, literals_from_problem, program_tree, program_values
+from csgsynth.encodings import sat
+from csgsynth.errors import InputError
+from csgsynth.synth.brute import smallest_tree
+from csgsynth.synth.cegis import cegis
+
+
+def _random_problem(seed, n_planes=5, leaves=6, samples=40, min_leaves=1):
+    """Random planes, a random tree of ``leaves`` literals, samples labelled by it.
+
+    Draws again until the brute-force minimum has at least ``min_leaves`` leaves.
+    """
+    rng = np.random.default_rng(seed)
+    while True:
+        nodes, points, labels = _draw(rng, n_planes, leaves, samples)
+        if labels.any() and not labels.all():
+            values = np.stack([inside(n, points) for n in nodes], axis=1)
+            brute = smallest_tree(nodes, values, labels, max_leaves=leaves)
+            if brute.leaves >= min_leaves:
+                return nodes, points, values, labels, brute
+
+
+def _draw(rng, n_planes, leaves, samples):
+    planes = [Plane(tuple(rng.normal(size=3)), float(rng.normal() * 0.3)) for _ in range(n_planes)]
+    nodes = [Leaf(p) for p in planes] + [Leaf(p.flipped()) for p in planes]
+    parts = [nodes[i] for i in rng.integers(0, len(nodes), leaves)]
+    while len(parts) > 1:
+        a = parts.pop(rng.integers(len(parts)))
+        b = parts.pop(rng.integers(len(parts)))
+        parts.append([Union, Intersection, Difference][rng.integers(3)](a, b))
+    points = rng.uniform(-1, 1, (samples, 3))
+    return tuple(nodes), points, inside(parts[0], points)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_sat_smt_and_brute_force_agree_on_minimal_size(seed):
+    nodes, points, values, labels, brute = _random_problem(seed, min_leaves=3 + seed % 3)
+    assert np.array_equal(inside(brute.tree, points), labels)
+    for backend in ("sat", "smt"):
+        result = cegis(values, labels, backend=backend, max_leaves=6, time_limit=60, seed=seed)
+        assert result.solved and result.optimal
+        assert result.leaves == brute.leaves, backend
+        if result.program is not None:
+            assert np.array_equal(program_values(values, result.program), labels)
+            tree = program_tree(nodes, result.program)
+            assert node_count(tree) == 2 * result.leaves - 1
+
+
+def test_decoded_tree_classifies_the_problem_points():
+    from csgsynth.csg.solids import Ball, Box
+    from csgsynth.synth.testing import problem_from_tree
+
+    tree = Leaf(Box.cube([2, 2, 2], center=True)) - Leaf(Ball((1, 1, 1), 0.8))
+    problem = problem_from_tree(tree, n=5000, seed=3, extra_solids=[Ball((-1, 0, 0), 0.5)])
+    literals = literals_from_problem(problem)
+    result = cegis(literals.values, problem.labels, problem.counts, backend="sat", max_leaves=4)
+    assert result.solved and result.leaves == 2
+    found = program_tree(literals.nodes, result.program)
+    assert np.array_equal(inside(found, problem.points), problem.labels)
+
+
+def test_unsat_below_the_minimum_is_proven_by_the_raw_encoding():
+    nodes, points, values, labels, brute = _random_problem(7, min_leaves=4)
+    smaller = Template(values.shape[1], brute.leaves - 1)
+    session = sat.SatSession(smaller)
+    for p in range(len(labels)):
+        session.add_sample(p, values[p], bool(labels[p]))
+    assert session.solve(60) is False
+
+
+def test_template_rejects_bad_sizes():
+    with pytest.raises(InputError):
+        Template(3, 1)
+    with pytest.raises(InputError):
+        smallest_tree((), np.zeros((2, 1), bool), np.zeros(2, bool))

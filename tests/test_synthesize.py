@@ -1,0 +1,81 @@
+"""synthesize() and `csgsynth synthesize`: valid trees, timeouts that fall back, safe output."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from csgsynth import synthesize
+from csgsynth.cli import main
+from csgsynth.csg.evaluate import inside, node_count
+from csgsynth.csg.solids import Ball, Box, CappedCone
+from csgsynth.csg.tree import Leaf
+from csgsynth.csg.treeio import read_tree
+from csgsynth.errors import InputError
+from csgsynth.synth.naive import naive_tree
+from csgsynth.synth.testing import problem_from_tree
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared/benchmarks/inversecsg"
+
+
+def _problem():
+    tree = (Leaf(Box.cube([3, 3, 1], center=True)) | Leaf(CappedCone((0, 0, 0), (0, 0, 1), 1.5, 0.8, 0.8))) \
+        - Leaf(CappedCone((0, 0, -1), (0, 0, 1), 4, 0.4, 0.4))
+    return tree, problem_from_tree(tree, n=20000, seed=5, extra_solids=[Ball((1, 1, 1), 0.4)])
+
+
+def test_synthesize_a_problem_gives_a_valid_small_tree():
+    truth, problem = _problem()
+    result = synthesize(problem, seed=0)
+    assert result.metrics["valid"] and result.metrics["cit_errors"] == 0
+    assert np.array_equal(inside(result.tree, problem.points), problem.labels)
+    assert result.metrics["nodes"] <= node_count(truth) < node_count(naive_tree(problem))
+    assert {"synth", "simplify", "total"} <= set(result.info["timing"])
+    assert "nodes" in result.summary()
+
+
+def test_timeout_returns_a_valid_tree_and_names_the_fallbacks():
+    _, problem = _problem()
+    result = synthesize(problem, timeout=1e-3)
+    assert result.metrics["valid"] and result.metrics["timed_out"]
+    assert result.fallback_segments and "fallback" in result.summary()
+
+
+def test_bad_options_are_input_errors():
+    _, problem = _problem()
+    with pytest.raises(InputError):
+        synthesize(problem, timeout=-1)
+    with pytest.raises(InputError):
+        synthesize(problem, backend="nope")
+    with pytest.raises(InputError):
+        synthesize(object())
+
+
+def test_cli_writes_the_tree_atomically_and_refuses_to_overwrite(tmp_path, capsys):
+    _, problem = _problem()
+    source = tmp_path / "problem.json"
+    problem.save(source)
+    out = tmp_path / "out.json"
+    assert main(["synthesize", str(source), "-o", str(out), "--backend", "smt"]) == 0
+    tree = read_tree(out)
+    assert np.array_equal(inside(tree, problem.points), problem.labels)
+    assert "nodes" in capsys.readouterr().out
+    assert main(["synthesize", str(source), "-o", str(out)]) == 2  # exists, no --force
+    assert main(["synthesize", str(source), "-o", str(tmp_path / "x.txt")]) == 2
+    assert main(["synthesize", str(tmp_path / "missing.off"), "-o", str(tmp_path / "y.json")]) == 2
+
+
+@pytest.mark.benchmark_data
+@pytest.mark.slow
+def test_benchmark_model_is_valid_on_volume_samples():
+    folder = DATA / "011"
+    if not folder.is_dir():
+        pytest.skip("benchmark data not available")
+    from csgsynth.geometry.io import load_mesh
+
+    result = synthesize(load_mesh(folder / "csg_high_res.off"), timeout=60, volume_samples=200_000)
+    assert result.metrics["cit_errors"] == 0
+    assert result.metrics["volume_samples"] > 100_000
+    # Volume samples in pure CITs agree with the mesh up to the front end's sampling noise.
+    assert result.metrics["volume_errors"] <= 1e-3 * result.metrics["volume_samples"]
