@@ -42,6 +42,7 @@ def atomic_output(path: str | Path, force: bool = False, binary: bool = False) -
     out = check_output_path(path, force)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=str(out.parent or "."))
     os.close(fd)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; an output gets the usual mode
     tmp_path = Path(tmp)
     try:
         yield tmp_path
@@ -53,6 +54,12 @@ def atomic_output(path: str | Path, force: bool = False, binary: bool = False) -
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def _umask() -> int:
+    current = os.umask(0)
+    os.umask(current)
+    return current
 
 
 def write_text(path: str | Path, text: str, force: bool = False) -> Path:

@@ -65,3 +65,15 @@ def test_atomic_output_never_leaves_partial_files(tmp_path):
     assert target.read_text() == "second"
     with pytest.raises(InputError, match="directory does not exist"):
         write_text(tmp_path / "missing" / "x.txt", "x")
+
+
+def test_outputs_get_the_usual_file_mode(tmp_path):
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        write_text(tmp_path / "m.txt", "x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "m.txt").stat().st_mode) == 0o644
