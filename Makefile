@@ -26,12 +26,13 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-# Describe the example SCAD tree, mesh it, and describe the mesh.
+# The whole pipeline on a bundled example: describe the SCAD model, synthesize a CSG tree
+# from its mesh (detection, CITs, SAT synthesis, simplification), describe the result.
 run: $(STAMP)
 	@mkdir -p build
 	$(PY) -m csgsynth.cli info $(EXAMPLE)
-	$(PY) -m csgsynth.cli render $(EXAMPLE) -o build/$(basename $(notdir $(EXAMPLE))).stl --force
-	$(PY) -m csgsynth.cli info build/$(basename $(notdir $(EXAMPLE))).stl
+	$(PY) -m csgsynth.cli synthesize $(EXAMPLE) -o build/$(basename $(notdir $(EXAMPLE))).synth.scad --force --timeout 120
+	$(PY) -m csgsynth.cli info build/$(basename $(notdir $(EXAMPLE))).synth.scad
 
 # Every test, on $(JOBS) pytest-xdist workers (PYTEST_ARGS to choose, e.g. a file).
 # pytest exits non-zero on a failure and with code 5 when it ran no test, so either
@@ -42,6 +43,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/io_eval.py --data $(DATA)
+	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS)
+	for part in inflated shipped qubo qubo-random report; do $(PY) benchmarks/minimizers.py $$part --data $(DATA) || exit 1; done
+	$(PY) benchmarks/bsh.py --data $(DATA)
+	$(PY) -m csgsynth.cli report benchmarks/results -o benchmarks/results/report --data $(DATA) --force
 
 fuzz: $(STAMP)
 	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q -m fuzz
