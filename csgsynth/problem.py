@@ -120,7 +120,9 @@ class Problem:
                 bbox=np.asarray(data["bbox"], float).reshape(2, 3),
                 meta=dict(data.get("meta", {})),
             )
-        except (KeyError, TypeError, ValueError) as exc:
+        except KeyError as exc:
+            raise InputError(f"malformed problem JSON: missing field {exc}") from None
+        except (TypeError, ValueError) as exc:
             if isinstance(exc, InputError):
                 raise
             raise InputError(f"malformed problem JSON: {exc}") from None
@@ -134,7 +136,12 @@ class Problem:
             data = json.loads(Path(path).read_text())
         except json.JSONDecodeError as exc:
             raise InputError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno}:{exc.colno})") from None
-        return cls.from_json(data)
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+        try:
+            return cls.from_json(data)
+        except InputError as exc:
+            raise InputError(f"{path}: {exc}") from None
 
 
 __all__ = ["Problem", "PROBLEM_KIND", "PROBLEM_VERSION"]
