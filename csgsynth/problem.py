@@ -71,6 +71,24 @@ class Problem:
             if np.shape(getattr(self, name)) != (m,):
                 raise InputError(f"problem {name} must have shape ({m},), got {np.shape(getattr(self, name))}")
 
+    @classmethod
+    def from_cits(cls, surfaces, solids, cits, bbox, *, segments=None, meta=None) -> "Problem":
+        """A problem from grouped samples (:class:`~csgsynth.geometry.cit.Cits`);
+        ``segments`` defaults to -1 (unsegmented) for every CIT."""
+        m = len(cits.labels)
+        return cls(
+            surfaces=tuple(surfaces),
+            solids=tuple(solids),
+            points=cits.points,
+            signs=cits.signs,
+            labels=cits.labels,
+            counts=cits.counts,
+            impurity=cits.impurity,
+            segments=np.full(m, -1, dtype=int) if segments is None else np.asarray(segments, dtype=int),
+            bbox=np.asarray(bbox, dtype=float),
+            meta={} if meta is None else meta,
+        )
+
     @property
     def positive(self) -> np.ndarray:
         """Indices of the positive CITs."""

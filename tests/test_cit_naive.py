@@ -14,9 +14,7 @@ def _problem(tree, n=40000, seed=0, lo=-1.5, hi=1.5):
     labels = inside(tree, points)
     surf = tuple(surfaces(tree))
     cits = cits_from_samples(surf, points, labels)
-    m = len(cits.points)
-    problem = Problem(surf, (), cits.points, cits.signs, cits.labels, cits.counts, cits.impurity,
-                      -np.ones(m, int), np.array([[lo] * 3, [hi] * 3]))
+    problem = Problem.from_cits(surf, (), cits, np.array([[lo] * 3, [hi] * 3]))
     return problem, points, labels, cits
 
 

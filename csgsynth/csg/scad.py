@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
 from .scad_eval import MAX_INSTANTIATIONS, evaluate_program
 from .scad_parser import parse_program
 from .scad_writer import write_scad
@@ -44,14 +43,9 @@ def parse_scad(text: str, path: str | None = None) -> Node:
 
 def read_scad(path: str | Path) -> Node:
     """The CSG tree of the OpenSCAD file at ``path``."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"no such file: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read {path}: {exc}") from None
-    return parse_scad(text, str(path))
+    from .treeio import read_text
+
+    return parse_scad(read_text(path), str(Path(path)))
 
 
 __all__ = ["parse_scad", "read_scad", "write_scad"]

@@ -25,6 +25,17 @@ def _format(path: Path, known: tuple[str, ...], what: str) -> str:
     return fmt
 
 
+def read_text(path: str | Path) -> str:
+    """The UTF-8 text of an input file; InputError naming the file if it cannot be read."""
+    path = Path(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"no such file: {path}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read {path}: {exc}") from None
+
+
 def read_tree(path: str | Path) -> Node:
     """The CSG tree stored in ``path`` (``.scad`` or ``.json``)."""
     path = Path(path)
@@ -35,12 +46,7 @@ def read_tree(path: str | Path) -> Node:
         return read_scad(path)
     from .serialize import loads
 
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"no such file: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read {path}: {exc}") from None
+    text = read_text(path)
     try:
         return loads(text)
     except InputError as exc:
@@ -89,4 +95,4 @@ def write_tree(tree: Node, path: str | Path, *, force: bool = False, bound=None)
     return path
 
 
-__all__ = ["read_tree", "write_tree", "TREE_FORMATS", "MESH_FORMATS"]
+__all__ = ["read_text", "read_tree", "write_tree", "TREE_FORMATS", "MESH_FORMATS"]

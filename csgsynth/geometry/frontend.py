@@ -281,18 +281,7 @@ def build_problem(
         "samples": int(len(samples.points)),
         "uniform_samples": int(samples.uniform.sum()),
     }
-    problem = Problem(
-        surfaces=surfaces,
-        solids=solids,
-        points=cits.points,
-        signs=cits.signs,
-        labels=cits.labels,
-        counts=cits.counts,
-        impurity=cits.impurity,
-        segments=segments,
-        bbox=samples.bbox,
-        meta=meta,
-    )
+    problem = Problem.from_cits(surfaces, solids, cits, samples.bbox, segments=segments, meta=meta)
     kinds = Counter(s.kind for s in detected)
     stats = {
         "faces": int(len(mesh.faces)),

@@ -46,9 +46,7 @@ def problem_from_tree(tree: Node, *, n: int, seed: int, extra_solids=(), extra_s
     solids = list(dict.fromkeys([node.primitive for node in walk(tree) if isinstance(node, Leaf) and isinstance(node.primitive, Solid)] + list(extra_solids)))
     surf = list(dict.fromkeys(list(surfaces(tree)) + [h for s in extra_solids for h in s.halfspaces()] + list(extra_surfaces)))
     cits = cits_from_samples(surf, points, labels)
-    m = len(cits.points)
-    return Problem(tuple(surf), tuple(solids), cits.points, cits.signs, cits.labels, cits.counts,
-                   cits.impurity, -np.ones(m, int), np.array([lo, hi]), {"samples": int(n), "seed": int(seed)})
+    return Problem.from_cits(surf, solids, cits, np.array([lo, hi]), meta={"samples": int(n), "seed": int(seed)})
 
 
 __all__ = ["problem_from_tree"]

@@ -142,17 +142,11 @@ def sample_tree(
     labels = inside(tree, points)
     cits = cits_from_samples(surface_list, points, labels, signs=signs)
     solids = tuple(p for p in primitives(tree) if isinstance(p, Solid))
-    m = len(cits.labels)
-    return Problem(
-        surfaces=tuple(surface_list),
-        solids=solids,
-        points=cits.points,
-        signs=cits.signs,
-        labels=cits.labels,
-        counts=cits.counts,
-        impurity=cits.impurity,
-        segments=np.full(m, -1, dtype=int),
-        bbox=box,
+    return Problem.from_cits(
+        surface_list,
+        solids,
+        cits,
+        box,
         meta={
             "source": "tree",
             "strategy": strategy,
