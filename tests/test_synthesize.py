@@ -79,3 +79,37 @@ def test_benchmark_model_is_valid_on_volume_samples():
     assert result.metrics["volume_samples"] > 100_000
     # Volume samples in pure CITs agree with the mesh up to the front end's sampling noise.
     assert result.metrics["volume_errors"] <= 1e-3 * result.metrics["volume_samples"]
+
+
+def test_optimization_pass_shrinks_the_naive_tree_and_keeps_every_label():
+    """The Friedrich pipeline after synthesis, fed the problem's CITs, must keep the
+    label of every CIT representative and never grow the tree."""
+    from csgsynth.synth.run import _bounded, optimize_result
+
+    _, problem = _problem()
+    naive = _bounded(naive_tree(problem), problem)
+    tree, info = optimize_result(naive, problem, "setcover-sat", seed=0)
+    assert np.array_equal(inside(tree, problem.points), problem.labels)
+    assert node_count(tree) < node_count(naive)
+    assert info["nodes"][0] == node_count(naive) and info["nodes"][-1] == node_count(tree)
+    assert info["nodes"] == sorted(info["nodes"], reverse=True)
+
+
+def test_minimizer_none_skips_the_optimization_pass():
+    _, problem = _problem()
+    with_pass = synthesize(problem, seed=0, volume_samples=0)
+    without = synthesize(problem, seed=0, volume_samples=0, minimizer=None)
+    assert without.info["optimization"] == {}
+    assert with_pass.metrics["nodes"] <= without.metrics["nodes"]
+    assert np.array_equal(inside(without.tree, problem.points), problem.labels)
+
+
+def test_sample_tree_extra_points_are_cits_of_the_tree_problem():
+    from csgsynth.geometry.cit import sign_matrix
+    from csgsynth.synth.tree_sampling import sample_tree
+
+    truth, problem = _problem()
+    sampled = sample_tree(truth, samples=500, seed=1, extra_points=problem.points)
+    keys = {row.tobytes() for row in np.packbits(np.asarray(sampled.signs, bool), axis=1)}
+    extra = np.packbits(sign_matrix(sampled.surfaces, problem.points), axis=1)
+    assert all(row.tobytes() in keys for row in extra)

@@ -2,9 +2,14 @@
 
 MODEL is a mesh (``.off .stl .obj .ply``), a CSG tree (``.scad``, ``.json``; it is
 meshed and treated as an input mesh) or a saved problem (``.json`` of kind
-``csgsynth.problem``). OUT is ``.scad``, ``.json`` or a mesh format. Progress goes to
-stderr; a summary (nodes, primitives, validity, time per stage) to stdout. The output
-path is checked before any work, and written atomically.
+``csgsynth.problem``). OUT is ``.scad``, ``.json`` or a mesh format, or ``.bsh.json``
+for the boundary-sampled halfspaces of the tree (:mod:`csgsynth.bsh`; ``--bsh PATH``
+writes that as well as a tree), so mesh -> CSG -> BSH is one command. The tree goes
+through the optimization pipeline of Friedrich et al. with ``--minimizer`` (default
+``setcover-sat``; ``none`` skips it) before any output. Progress goes to stderr; a
+summary (nodes, primitives, validity, time per stage) to stdout. Every output path is
+checked before any work, and written atomically (existing files only with ``--force``).
+Exit status 1 when a BSH was written that does not reproduce the tree on its grid.
 """
 
 from __future__ import annotations
@@ -15,22 +20,39 @@ import sys
 import time
 from pathlib import Path
 
+# The names the backend registry resolves (csgsynth.synth.backend.get_backend; qubo and
+# ga register on first use), listed here so that building the parser imports no solver.
+BACKENDS = ("sat", "smt", "qubo", "ga")
+BSH_SUFFIX = ".bsh.json"
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "synthesize",
         help="synthesize a compact CSG tree for a mesh or model",
-        description="Detect primitives, build CITs, synthesize per segment (CEGIS with SAT/SMT), simplify, validate.",
+        description="Detect primitives, build CITs, synthesize per segment (CEGIS with SAT, SMT, QUBO or GA), "
+                    "simplify, optimize (Friedrich et al.), validate; write the tree and/or its BSH.",
     )
     parser.add_argument("model", help="mesh (.off .stl .obj .ply), tree (.scad .json) or problem (.json)")
-    parser.add_argument("-o", "--output", required=True, help="tree to write: .scad, .json, .stl, .obj, .off, .ply, .3mf")
+    parser.add_argument("-o", "--output", required=True,
+                        help="tree to write: .scad, .json, .stl, .obj, .off, .ply, .3mf; or .bsh.json for its BSH")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random step (default 0)")
     parser.add_argument("--timeout", type=float, default=None,
                         help="wall budget in seconds for front end, synthesis and simplification; unfinished "
                              "segments fall back to Algorithm 1 (validation, if any, runs after)")
-    parser.add_argument("--backend", choices=("sat", "smt", "qubo"), default="sat", help="solver backend (default sat)")
+    parser.add_argument("--backend", choices=BACKENDS, default="sat",
+                        help="CEGIS solver: sat (CaDiCaL), smt (z3), qubo (simulated annealing, SAT fallback), "
+                             "ga (genetic algorithm; no optimality proofs) (default sat)")
+    parser.add_argument("--minimizer", default="setcover-sat",
+                        help="remaining-solid minimizer of the optimization pipeline run on the synthesized tree "
+                             "(see `csgsynth backends`; default setcover-sat; none: skip the pipeline)")
+    parser.add_argument("--bsh", default=None, metavar="PATH",
+                        help="also write the BSH (boundary-sampled halfspaces) of the tree here (.json)")
+    parser.add_argument("--bsh-resolution", type=int, default=64,
+                        help="BSH grid of about RESOLUTION**3 voxels (default 64)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes for the segments (default 1)")
-    parser.add_argument("--attempt-time", type=float, default=8.0, help="seconds per CEGIS attempt before a split")
+    parser.add_argument("--attempt-time", type=float, default=2.0,
+                        help="seconds per CEGIS attempt before a split (default 2)")
     parser.add_argument("--volume-samples", type=int, default=1_000_000, help="validation samples (0: skip)")
     parser.add_argument("--report", default=None, help="also write the result's metrics as JSON here")
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")
@@ -44,12 +66,25 @@ def run(args: argparse.Namespace) -> int:
     from ..synth.run import synthesize
 
     target = Path(args.output)
-    if target.suffix.lower().lstrip(".") not in TREE_FORMATS + MESH_FORMATS:
-        expected = ", ".join(f".{f}" for f in TREE_FORMATS + MESH_FORMATS)
+    bsh_target = target if target.name.lower().endswith(BSH_SUFFIX) else None
+    tree_target = target if bsh_target is None else None
+    if bsh_target is None and target.suffix.lower().lstrip(".") not in TREE_FORMATS + MESH_FORMATS:
+        expected = ", ".join([f".{f}" for f in TREE_FORMATS + MESH_FORMATS] + [BSH_SUFFIX])
         raise InputError(f"{target}: unknown output extension {target.suffix or '(none)'!r} (expected one of {expected})")
-    check_output_path(target, args.force)
-    if args.report:
-        check_output_path(args.report, args.force)
+    if args.bsh is not None:
+        if bsh_target is not None:
+            raise InputError(f"{target} is already the BSH output; --bsh names a second one (drop one of them)")
+        if Path(args.bsh).suffix.lower() != ".json":
+            raise InputError(f"--bsh {args.bsh}: a BSH file is JSON (use e.g. {Path(args.bsh).stem}{BSH_SUFFIX})")
+        bsh_target = Path(args.bsh)
+    outputs = [p for p in (tree_target, bsh_target, args.report and Path(args.report)) if p]
+    if len({p.resolve() for p in outputs}) < len(outputs):
+        raise InputError(f"two outputs name the same file: {', '.join(map(str, outputs))}")
+    for path in outputs:
+        check_output_path(path, args.force)
+    minimizer = _minimizer(args.minimizer)
+    if bsh_target is not None and args.bsh_resolution < 8:
+        raise InputError(f"--bsh-resolution must be at least 8, got {args.bsh_resolution}")
     if not Path(args.model).exists():
         raise InputError(f"model not found: {args.model}")
     start = time.perf_counter()
@@ -58,10 +93,41 @@ def run(args: argparse.Namespace) -> int:
         print(f"[{time.perf_counter() - start:7.1f}s] {stage}: {message}", file=sys.stderr, flush=True)
 
     result = synthesize(args.model, seed=args.seed, timeout=args.timeout, backend=args.backend, jobs=args.jobs,
-                        attempt_time=args.attempt_time, volume_samples=args.volume_samples, progress=progress)
-    write_tree(result.tree, target, force=args.force, bound=result.problem.bbox)
+                        attempt_time=args.attempt_time, minimizer=minimizer, volume_samples=args.volume_samples,
+                        progress=progress)
+    generation = None
+    if bsh_target is not None:
+        from ..bsh.generate import bsh_from_tree
+
+        progress("bsh", f"boundary samples of the {result.metrics['nodes']}-node tree")
+        generation = bsh_from_tree(result.tree, resolution=args.bsh_resolution)
+    # Everything is computed before the first file is written.
+    if tree_target is not None:
+        write_tree(result.tree, tree_target, force=args.force, bound=result.problem.bbox)
+    if generation is not None:
+        generation.bsh.save(bsh_target, force=args.force)
     if args.report:
         write_text(args.report, json.dumps(result.to_json(), indent=1, default=str) + "\n", force=args.force)
     print(result.summary())
-    print(f"wrote {target}")
-    return 0
+    if generation is not None:
+        grid = "x".join(map(str, generation.solid.arrangement.grid.shape))
+        print(f"bsh {len(generation.bsh.halfspaces)} halfspaces, {len(generation.bsh.samples)} samples, "
+              f"{'reproduces' if generation.reproduced else 'does NOT reproduce'} the tree on a {grid} grid")
+    for path in (tree_target, bsh_target):
+        if path is not None:
+            print(f"wrote {path}")
+    return 0 if generation is None or generation.reproduced else 1
+
+
+def _minimizer(name: str) -> str | None:
+    """The minimizer to run (None for ``none``); InputError when unknown or missing here."""
+    from ..errors import InputError
+    from ..synth.minimizers import availability, get_minimizer
+
+    if name.lower() == "none":
+        return None
+    get_minimizer(name)
+    ok, why = availability(name)
+    if not ok:
+        raise InputError(f"minimizer {name!r} cannot run here: {why}")
+    return name

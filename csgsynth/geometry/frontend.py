@@ -3,7 +3,8 @@
 Stages (InverseCSG 4.1-4.2, 6), each timed:
 
 ``detect``
-    Surface primitives (D1's RANSAC + graph cut), unless the caller passes them.
+    Surface primitives (D1's RANSAC + graph cut), unless the caller passes them;
+    then their directions are regularized (:mod:`.regularize`).
 ``sample``
     Stratified samples of the enlarged bounding box plus near-surface samples
     (surface samples pushed along +-normal), labelled by the generalized winding
@@ -36,10 +37,11 @@ from ..problem import Problem
 from .auxiliary import auxiliary_planes, surface_faces
 from .cit import cits_from_samples, impure_volume_fraction, sign_matrix, volume_samples
 from .labels import label_points
+from .regularize import regularize
 from .segment import segment_positive_cits
 from .solids import solid_candidates
 
-FRONTEND_VERSION = 1
+FRONTEND_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -65,6 +67,9 @@ class FrontendOptions:
         count by at least ``aux_min_gain``.
     angle_tol_deg : float
         Degrees for "parallel"/"perpendicular" (auxiliary planes, solids).
+    regularize : bool
+        Make directions within ``angle_tol_deg`` of each other exactly equal
+        (:mod:`.regularize`), so solid candidates are bounded by problem surfaces.
     on_surface_tol : float
         Distance for a mesh face to lie on a surface (without detector labels).
     max_solids : int
@@ -90,6 +95,7 @@ class FrontendOptions:
     max_aux_planes: int = 64
     aux_min_gain: int = 4
     angle_tol_deg: float = 0.5
+    regularize: bool = True
     on_surface_tol: float = 1e-3
     max_solids: int = 512
     max_segment_size: int = 24
@@ -208,6 +214,9 @@ def build_problem(
         detection = _run_detector(mesh, seed, options)
     detected = tuple(detection.surfaces)
     face_labels = getattr(detection, "face_labels", None)
+    patches = surface_faces(detected, mesh, tol=options.on_surface_tol * diag, face_labels=face_labels)
+    if options.regularize:
+        detected = regularize(detected, mesh, patches, angle_tol=angle_tol)
     lap("detect")
 
     k_est = len(detected) + options.max_aux_planes
@@ -226,7 +235,6 @@ def build_problem(
     lap("sample")
 
     report("auxiliary", f"auxiliary planes for {len(detected)} surfaces")
-    patches = surface_faces(detected, mesh, tol=options.on_surface_tol * diag, face_labels=face_labels)
     detected_signs = sign_matrix(detected, samples.points, max_memory=options.max_memory)
     aux = auxiliary_planes(
         detected,

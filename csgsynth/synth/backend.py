@@ -8,6 +8,7 @@ CEGIS is written once against this protocol.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
@@ -68,8 +69,8 @@ BACKENDS: dict[str, Backend] = {
 
 def get_backend(name: str) -> Backend:
     """The registered backend called ``name``; InputError naming the choices otherwise."""
-    if name == "qubo" and name not in BACKENDS:
-        from . import qubo_backend  # noqa: F401  (registers itself; here so worker processes see it too)
+    if name in ("qubo", "ga") and name not in BACKENDS:  # they register themselves; here so workers see them too
+        importlib.import_module(f"{__package__}.{name}_backend")
     try:
         return BACKENDS[name]
     except KeyError:

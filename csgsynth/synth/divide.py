@@ -63,6 +63,11 @@ class DivideOptions:
     seed : int
     neighbourhood : float
         Growth of a segment's box, in units of its diagonal, when choosing literals.
+    max_part : int
+        A part with more positive CITs than this is split without a CEGIS attempt
+        when its greedy cover needs more than ``max_leaves`` leaves (such attempts
+        almost always run out of time: measured on model 145, every attempt on a
+        part of more than 44 positives failed).
     """
 
     backend: str = "sat"
@@ -73,6 +78,7 @@ class DivideOptions:
     deadline: float | None = None
     seed: int = 0
     neighbourhood: float = 0.5
+    max_part: int = 48
 
 
 @dataclass(frozen=True)
@@ -259,6 +265,11 @@ def _attempt(path: str, positives: np.ndarray):
     rows = np.concatenate([positives, negatives])
     greedy = _pruned(_algorithm1(positives, columns), rows)
     bound = max(1, min(options.max_leaves, leaf_count(greedy) - 1))
+    if len(positives) > options.max_part and leaf_count(greedy) > options.max_leaves:
+        record = SegmentRecord(**base, status="split", leaves=0, optimal=False, proven_lower=0, samples=0, rounds=0,
+                               seconds=time.monotonic() - start,
+                               reason=f"not attempted: {len(positives)} positive CITs, greedy cover of {leaf_count(greedy)} leaves")
+        return ("split", greedy, record)
     limit = min(options.attempt_time, remaining)
     result = cegis(values[np.ix_(rows, columns)], labels[rows], _STATE["counts"][rows], backend=options.backend,
                    max_leaves=bound, time_limit=limit, seed=options.seed,

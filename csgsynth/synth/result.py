@@ -52,6 +52,9 @@ class Result:
             f"segments {m['segments']}  optimal {m['optimal_segments']}  fell back {m['fallback_segments']}"
             + ("  [time limit reached]" if m.get("timed_out") else ""),
         ]
+        opt = self.info.get("optimization") or {}
+        if opt.get("nodes"):
+            lines.append(f"optimization pipeline ({opt['minimizer']}): " + " -> ".join(map(str, opt["nodes"])) + " nodes")
         if "rel_volume_error" in m:
             lines.append(f"rel. volume error {m['rel_volume_error']:.4%}  hausdorff {m.get('hausdorff_rel', float('nan')):.4%}")
         if self.fallback_segments:

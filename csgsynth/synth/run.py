@@ -67,9 +67,10 @@ def synthesize(
     timeout: float | None = None,
     backend: str = "sat",
     jobs: int = 1,
-    attempt_time: float = 8.0,
-    size_time: float | None = 2.5,
+    attempt_time: float = 2.0,
+    size_time: float | None = 2.0,
     max_leaves: int = 16,
+    minimizer: str | None = "setcover-sat",
     volume_samples: int = 1_000_000,
     frontend_options=None,
     progress=None,
@@ -90,6 +91,11 @@ def synthesize(
         Worker processes for the parts.
     attempt_time, size_time, max_leaves
         See :class:`~csgsynth.synth.divide.DivideOptions`.
+    minimizer : str or None
+        Remaining-solid minimizer of the optimization pipeline of Friedrich et al.
+        (:func:`~csgsynth.synth.pipeline.optimize_tree`) run on the simplified tree;
+        its result is kept only when it is smaller and keeps every CIT's label.
+        None (or ``"none"``) skips it.
     volume_samples : int
         Seeded uniform samples for validation against the mesh (0 to skip).
     frontend_options : FrontendOptions, optional
@@ -132,6 +138,13 @@ def synthesize(
         tree = _bounded(naive_tree(problem), problem)
     timing["simplify"] = time.perf_counter() - clock
     clock = time.perf_counter()
+    simplified_nodes = node_count(tree)
+    optimization = {}
+    if minimizer not in (None, "none"):
+        report("optimize", f"{simplified_nodes} nodes; optimization pipeline with {minimizer}")
+        tree, optimization = optimize_result(tree, problem, minimizer, seed=seed)
+    timing["optimize"] = time.perf_counter() - clock
+    clock = time.perf_counter()
     cit_errors = int(np.sum(inside(tree, problem.points) != problem.labels))
     volume_errors, checked, mesh_errors = (0, 0, 0)
     if mesh is not None and volume_samples > 0:
@@ -144,6 +157,7 @@ def synthesize(
         "nodes": node_count(tree),
         "primitives": leaf_count(tree),
         "nodes_before_simplify": node_count(raw),
+        "nodes_before_optimize": simplified_nodes,
         "valid": cit_errors == 0 and volume_errors == 0,
         "cit_errors": cit_errors,
         "volume_samples": checked,
@@ -157,8 +171,44 @@ def synthesize(
     }
     info = {"timing": timing, "frontend": stats,
             "options": {"seed": seed, "timeout": timeout, "backend": backend, "jobs": jobs,
-                        "attempt_time": attempt_time, "size_time": size_time, "max_leaves": max_leaves}}
+                        "attempt_time": attempt_time, "size_time": size_time, "max_leaves": max_leaves,
+                        "minimizer": minimizer},
+            "optimization": optimization}
     return Result(tree, problem, metrics, info, tuple(records))
+
+
+def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int = 0, rounds: int = 2,
+                    samples: int = 20_000, time_limit: float = 30.0) -> tuple[Node, dict]:
+    """``tree`` through the optimization pipeline, while that shrinks it and keeps every label.
+
+    The tree's own halfspaces are sampled (``samples`` uniform points) together with
+    the problem's CIT representatives, so every CIT of the problem is a CIT sample of
+    the pipeline and the optimized tree keeps its label. A round whose result is not
+    smaller, or (a bug guard) loses a label, ends the loop.
+
+    Returns
+    -------
+    tree : Node
+    info : dict
+        Node counts per round, the minimizer, seconds.
+    """
+    from .pipeline import optimize_tree
+    from .tree_sampling import sample_tree
+
+    start = time.perf_counter()
+    history = [node_count(tree)]
+    for round_ in range(rounds):
+        try:
+            sampled = sample_tree(tree, samples=samples, seed=seed + round_, extra_points=problem.points)
+            out = optimize_tree(tree, minimizer=minimizer, seed=seed + round_, time_limit=time_limit, problem=sampled)
+        except InputError:
+            break
+        candidate = _bounded(out.tree, problem)
+        if node_count(candidate) >= node_count(tree) or not np.array_equal(inside(candidate, problem.points), problem.labels):
+            break
+        tree = candidate
+        history.append(node_count(tree))
+    return tree, {"minimizer": minimizer, "nodes": history, "seconds": time.perf_counter() - start}
 
 
 def _bounded(tree: Node, problem: Problem) -> Node:
@@ -170,17 +220,18 @@ def _bounded(tree: Node, problem: Problem) -> Node:
     return Intersection(clip, tree)
 
 
-def volume_check(tree: Node, problem: Problem, mesh, n: int, seed: int) -> tuple[int, int, int]:
+def volume_check(tree: Node, problem: Problem, mesh, n: int, seed: int, mesh_samples: int = 200_000) -> tuple[int, int, int]:
     """Seeded volume samples in pure CITs that the tree classifies against their label.
 
     Returns
     -------
     errors, checked, mesh_errors : int
         ``errors``: samples whose tree value differs from the label of their (pure)
-        CIT; ``checked``: samples in pure CITs; ``mesh_errors``: of those, samples
-        whose tree value differs from the mesh's own inside test (nonzero where a CIT
-        the front end saw as pure is not: a sampling limit of the front end, which no
-        tree over these surfaces can fix).
+        CIT; ``checked``: samples in pure CITs; ``mesh_errors``: of the first
+        ``mesh_samples`` of those, samples whose tree value differs from the mesh's
+        own inside test (nonzero where a CIT the front end saw as pure is not: a
+        sampling limit of the front end, which no tree over these surfaces can fix;
+        a diagnostic, so a subset: the winding numbers cost most of the check).
     """
     from ..geometry.labels import label_points
 
@@ -196,7 +247,8 @@ def volume_check(tree: Node, problem: Problem, mesh, n: int, seed: int) -> tuple
     pts = points[keep]
     values = inside(tree, pts)
     errors = int(np.sum(values != np.asarray(problem.labels)[cit]))
-    mesh_errors = int(np.sum(values != label_points(mesh, pts)))
+    few = slice(0, int(mesh_samples))
+    mesh_errors = int(np.sum(values[few] != label_points(mesh, pts[few])))
     return errors, int(keep.sum()), mesh_errors
 
 
@@ -206,4 +258,4 @@ def _row_keys(signs: np.ndarray) -> np.ndarray:
     return packed.view(np.dtype((np.void, packed.shape[1]))).ravel()
 
 
-__all__ = ["synthesize", "load_input", "volume_check"]
+__all__ = ["synthesize", "load_input", "optimize_result", "volume_check"]

@@ -97,6 +97,7 @@ def sample_tree(
     min_cell: float | None = None,
     seed: int = 0,
     margin: float = 0.05,
+    extra_points=None,
 ) -> Problem:
     """The CITs of ``tree``'s halfspaces, labelled by the tree.
 
@@ -114,6 +115,10 @@ def sample_tree(
     seed : int
     margin : float
         Domain padding as a fraction of the bounding-box diagonal.
+    extra_points : (n, 3) float, optional
+        Points sampled as well, e.g. another problem's CIT representatives, so that
+        every CIT of that problem is a sample of this one (an optimized tree then
+        keeps that problem's labels too).
 
     Returns
     -------
@@ -135,6 +140,8 @@ def sample_tree(
     else:
         cell = float(np.max(box[1] - box[0])) / 64 if min_cell is None else float(min_cell)
         points = hierarchical_samples(box, cell, max_points=samples)
+    if extra_points is not None and len(extra_points):
+        points = np.concatenate([points, np.asarray(extra_points, float).reshape(-1, 3)])
     surface_list = surfaces(tree)
     if not surface_list:
         raise InputError("the tree has no surfaces to sample")

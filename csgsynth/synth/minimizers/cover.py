@@ -49,8 +49,12 @@ def prime_chart(table: LiteralTable, *, deadline: float | None = None, max_cubes
         primes = prime_implicants(table, max_cubes=max_cubes, deadline=deadline)
         complete = True
     except PrimeBudgetExceeded as stop:
-        # Greedy primes guarantee every minterm is covered whatever the budget found.
-        primes = np.unique(np.concatenate([stop.primes, expand_minterms(table)]), axis=0)
+        # Greedy primes guarantee every minterm is covered whatever the budget found;
+        # only the minterms that no prime found so far covers need one.
+        found = stop.primes
+        covered = coverage(found, table.on).any(axis=0) if len(found) else np.zeros(len(table.on), bool)
+        rest = LiteralTable(atoms=table.atoms, on=table.on[~covered], off=table.off)
+        primes = np.unique(np.concatenate([found, expand_minterms(rest)]), axis=0)
         complete = False
     cover = coverage(primes, table.on)
     return PrimeChart(primes, cover, cube_weights(primes, table), complete, time.monotonic() - start)

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...csg.tree import Difference, Intersection, Node, Union
+from ...errors import InputError
 from ...problem import Problem
 from . import Capabilities, Deadline, make_result, register, trivial_tree
 from .cover import greedy_cover, prime_chart
@@ -60,19 +61,23 @@ class GaOutcome:
 
     Attributes
     ----------
-    smallest_valid, largest_valid : tuple
+    smallest_valid, largest_valid : tuple or None
         Smallest / largest creature (within the size cap) that classified every
-        minterm correctly.
+        minterm correctly (None when no creature did: possible only without a
+        valid seed).
     iterations : int
     best_fitness : float
     timed_out : bool
+    population : tuple of tuple
+        The last generation (to continue a run from, e.g. after new minterms).
     """
 
-    smallest_valid: tuple
-    largest_valid: tuple
+    smallest_valid: tuple | None
+    largest_valid: tuple | None
     iterations: int
     best_fitness: float
     timed_out: bool
+    population: tuple = ()
 
 
 UNION, INTERSECTION, DIFFERENCE = -1, -2, -3
@@ -80,6 +85,10 @@ UNION, INTERSECTION, DIFFERENCE = -1, -2, -3
 
 class Scorer:
     """Bit-parallel evaluation of creatures on the minterms.
+
+    Tokens ``2 * j`` and ``2 * j + 1`` are atom ``j`` and its complement (a
+    complemented solid costs two nodes as a leaf). :meth:`over_literals` builds a
+    scorer whose tokens are plain literal columns instead (one token, one node each).
 
     Parameters
     ----------
@@ -92,19 +101,35 @@ class Scorer:
 
     def __init__(self, columns: np.ndarray, labels: np.ndarray, solid_atoms: np.ndarray):
         n = len(labels)
-        self.full = (1 << n) - 1
-        weights = [1 << i for i in range(n)]
+        full = (1 << n) - 1
         literal_bits, literal_size = [], []
         for j in range(columns.shape[1]):
-            bits = sum(w for w, v in zip(weights, columns[:, j]) if v)
-            literal_bits += [bits, self.full & ~bits]
+            bits = _bits(columns[:, j])
+            literal_bits += [bits, full & ~bits]
             literal_size += [1, 2 if solid_atoms[j] else 1]
+        self._setup(literal_bits, literal_size, labels)
+
+    @classmethod
+    def over_literals(cls, columns: np.ndarray, labels: np.ndarray) -> "Scorer":
+        """A scorer whose token ``j`` is column ``j`` of ``columns`` ``(n, c) bool``, one node."""
+        scorer = cls.__new__(cls)
+        values = np.asarray(columns, bool)
+        scorer._setup([_bits(values[:, j]) for j in range(values.shape[1])], [1] * values.shape[1], labels)
+        return scorer
+
+    def _setup(self, literal_bits: list[int], literal_size: list[int], labels: np.ndarray) -> None:
+        self.full = (1 << len(labels)) - 1
         self.literal_bits = literal_bits
         self.literal_size = literal_size
-        self.positive = sum(w for w, v in zip(weights, labels) if v)
+        self.positive = _bits(labels)
         self.negative = self.full & ~self.positive
         self.n_positive = max(self.positive.bit_count(), 1)
         self.n_negative = max(self.negative.bit_count(), 1)
+
+    @property
+    def n_tokens(self) -> int:
+        """Leaf tokens a creature may use (``0 .. n_tokens - 1``)."""
+        return len(self.literal_bits)
 
     def evaluate(self, creature: tuple) -> tuple[int, int, int]:
         """``(bits, size, P_rec)`` of a creature."""
@@ -134,6 +159,11 @@ class Scorer:
         return bits & self.full == self.positive
 
 
+def _bits(column) -> int:
+    """A ``(n,) bool`` column as an integer whose bit ``i`` is ``column[i]``."""
+    return int.from_bytes(np.packbits(np.asarray(column, bool), bitorder="little").tobytes(), "little")
+
+
 def subtree_end(creature: tuple, start: int) -> int:
     """End (exclusive) of the subtree that starts at ``start``."""
     need, i = 1, start
@@ -143,13 +173,13 @@ def subtree_end(creature: tuple, start: int) -> int:
     return i
 
 
-def random_tree(rng: random.Random, n_atoms: int, leaves: int) -> tuple:
-    """A random creature with ``leaves`` leaves."""
+def random_tree(rng: random.Random, n_tokens: int, leaves: int) -> tuple:
+    """A random creature with ``leaves`` leaves drawn from tokens ``0 .. n_tokens - 1``."""
     if leaves <= 1:
-        return (rng.randrange(2 * n_atoms),)
+        return (rng.randrange(n_tokens),)
     split = rng.randrange(1, leaves)
     op = (UNION, INTERSECTION, DIFFERENCE)[rng.randrange(3)]
-    return (op,) + random_tree(rng, n_atoms, split) + random_tree(rng, n_atoms, leaves - split)
+    return (op,) + random_tree(rng, n_tokens, split) + random_tree(rng, n_tokens, leaves - split)
 
 
 def splice(creature: tuple, start: int, graft: tuple) -> tuple:
@@ -159,24 +189,43 @@ def splice(creature: tuple, start: int, graft: tuple) -> tuple:
 
 def evolve(
     scorer: Scorer,
-    n_atoms: int,
+    n_atoms: int | None,
     seeds: list[tuple],
     settings: GaSettings,
     rng: np.random.Generator,
     deadline: Deadline,
+    *,
+    cap: int | None = None,
+    max_leaves: int | None = None,
+    stop_when_valid: bool = False,
 ) -> GaOutcome:
-    """Run the GA from ``seeds`` (valid input trees) and return what it found.
+    """Run the GA from ``seeds`` and return what it found.
 
-    The many scalar draws of selection and variation use a :class:`random.Random`
-    seeded from ``rng`` (numpy's scalar draws cost microseconds each).
+    Half the first generation is ``seeds`` (cycled), the rest random trees. By
+    default the seeds are valid input trees and fix the size limits: ``cap`` (nodes
+    of a child) is ``max_size_factor`` times the largest seed, random trees have at
+    most as many leaves as it. Pass ``cap`` and ``max_leaves`` to set them instead
+    (then the seeds may be any creatures, or none); ``stop_when_valid`` ends the run
+    at the first generation in which a creature classifies every minterm.
+
+    ``n_atoms``: atoms of a two-token-per-atom scorer, checked against it (None for
+    any scorer; the tokens are ``scorer.n_tokens``). The many scalar draws of
+    selection and variation use a :class:`random.Random` seeded from ``rng``
+    (numpy's scalar draws cost microseconds each).
     """
+    if n_atoms is not None and 2 * n_atoms != scorer.n_tokens:
+        raise InputError(f"{n_atoms} atoms do not match a scorer of {scorer.n_tokens} tokens")
+    if (cap is None or max_leaves is None) and not seeds:
+        raise InputError("evolve needs seed creatures, or an explicit cap and max_leaves")
     rng = random.Random(int(rng.integers(2**63)))
-    seed_size = max(scorer.evaluate(s)[1] for s in seeds)
-    cap = max(int(settings.max_size_factor * seed_size), 3)
-    max_leaves = max((seed_size + 1) // 2, 1)
-    population = [seeds[i % len(seeds)] for i in range(settings.population // 2)]
+    n_tokens = scorer.n_tokens
+    if cap is None or max_leaves is None:
+        seed_size = max(scorer.evaluate(s)[1] for s in seeds)
+        cap = max(int(settings.max_size_factor * seed_size), 3) if cap is None else cap
+        max_leaves = max((seed_size + 1) // 2, 1) if max_leaves is None else max_leaves
+    population = [seeds[i % len(seeds)] for i in range(settings.population // 2)] if seeds else []
     while len(population) < settings.population:
-        population.append(random_tree(rng, n_atoms, rng.randint(1, max_leaves)))
+        population.append(random_tree(rng, n_tokens, rng.randint(1, max_leaves)))
     cache: dict[tuple, tuple[float, int, float, bool]] = {}
     smallest = largest = None
     smallest_key = largest_key = None
@@ -206,6 +255,8 @@ def evolve(
             timed_out = True
             break
         stats = [score(t) for t in population]
+        if stop_when_valid and smallest is not None:
+            break
         sizes = np.array([s[1] for s in stats], float)
         span = sizes.max() - sizes.min()
         size_score = (sizes.max() - sizes) / span if span > 0 else np.zeros(len(sizes))
@@ -241,11 +292,11 @@ def evolve(
                 at = rng.randrange(len(donor))
                 child = splice(child, rng.randrange(len(child)), donor[at:subtree_end(donor, at)])
             if rng.random() < settings.mutation:
-                child = splice(child, rng.randrange(len(child)), random_tree(rng, n_atoms, rng.randint(1, small)))
+                child = splice(child, rng.randrange(len(child)), random_tree(rng, n_tokens, rng.randint(1, small)))
             if len(child) <= cap and score(child)[1] <= cap:
                 children.append(child)
         population = children
-    return GaOutcome(smallest, largest, iteration, float(best_fitness), timed_out)
+    return GaOutcome(smallest, largest, iteration, float(best_fitness), timed_out, tuple(population))
 
 
 def cube_creature(cube: np.ndarray, solid_atoms: np.ndarray) -> tuple:

@@ -258,7 +258,7 @@ def _stack(parts: list[np.ndarray], a: int) -> np.ndarray:
     return np.concatenate(parts, axis=0) if parts else np.zeros((0, a), np.int8)
 
 
-def expand_minterms(table: LiteralTable, order: np.ndarray | None = None) -> np.ndarray:
+def expand_minterms(table: LiteralTable, order: np.ndarray | None = None, *, deadline: float | None = None) -> np.ndarray:
     """One prime per positive minterm by dropping literals greedily (the paper's way).
 
     Parameters
@@ -266,19 +266,32 @@ def expand_minterms(table: LiteralTable, order: np.ndarray | None = None) -> np.
     table : LiteralTable
     order : (a,) int, optional
         Order in which literals are tried; default atom order.
+    deadline : float, optional
+        ``time.monotonic()`` value after which no more literals are dropped: the
+        cubes are then implicants that cover every positive minterm, not all prime.
 
     Returns
     -------
     primes : (r, a) int8
-        Distinct primes; together they cover every positive minterm.
+        Distinct primes (implicants, past the deadline); together they cover every
+        positive minterm.
     """
-    cubes = table.on.astype(np.int8)
+    # Minterms whose cubes have become equal stay equal (the drops depend on the cube
+    # only), so the cubes are kept as a set: the work shrinks as they merge.
+    cubes = np.unique(table.on.astype(np.int8), axis=0) if len(table.on) else table.on.astype(np.int8)
     for j in range(table.on.shape[1]) if order is None else order:
-        trial = cubes.copy()
+        if deadline is not None and time.monotonic() > deadline:
+            break
+        has = np.flatnonzero(cubes[:, j] != ABSENT)
+        if len(has) == 0:
+            continue
+        trial = cubes[has]
         trial[:, j] = ABSENT
         ok = is_implicant(trial, table)
-        cubes[ok] = trial[ok]
-    return np.unique(cubes, axis=0) if len(cubes) else cubes
+        if ok.any():
+            cubes[has[ok]] = trial[ok]
+            cubes = np.unique(cubes, axis=0)
+    return cubes
 
 
 def cube_weights(cubes: np.ndarray, table: LiteralTable) -> np.ndarray:
