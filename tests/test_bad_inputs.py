@@ -212,14 +212,7 @@ def _matrix(cases: dict, always: tuple[str, ...], rotating: tuple[str, ...]) -> 
 
 
 # Pairs outside the rotation that once failed (kept so that a fix is noticed).
-GARBAGE_PLY_DETECT = pytest.param(
-    "garbage-ply", "detect",
-    marks=pytest.mark.xfail(
-        reason="detect reads a garbage .ply as a point cloud: Open3D/RPly noise on stdout/stderr and "
-        "'a point cloud needs at least 100 points, got 0' without the file name",
-        strict=True,
-    ),
-)
+GARBAGE_PLY_DETECT = pytest.param("garbage-ply", "detect")
 
 
 @pytest.mark.parametrize("case, command", _matrix(MESH_CASES, ("info",), MESH_WRITERS) + [GARBAGE_PLY_DETECT])
@@ -341,11 +334,6 @@ def test_two_million_faces_info_within_memory_budget(torus_2m):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="detect on 2M faces under a 3 GB RLIMIT_AS runs out of memory after minutes and "
-    "exits 1 ('out of memory') instead of working or refusing up front with exit 2",
-    strict=True,
-)
 def test_two_million_faces_detect_within_memory_budget(torus_2m, tmp_path):
     out = tmp_path / "problem.json"
     proc = run_cli(["detect", torus_2m, "-o", out, "--quiet"], timeout=900, preexec_fn=_capped)

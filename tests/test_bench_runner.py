@@ -97,3 +97,35 @@ def test_local_dask_cluster_with_two_workers(tmp_path):
     assert summary.done == 3 and summary.failed == 1
     assert {records[f"m{i}"]["value"] for i in range(3)} == {0, 1, 2}
     assert records["crash"]["status"] == "crashed"
+
+
+def test_local_cluster_runs_three_real_models_like_a_single_process(tmp_path):
+    """Three small benchmark models on a 2-worker LocalCluster: every record ok and
+    valid, and each written tree byte-identical to a one-process run's."""
+    pytest.importorskip("distributed")
+    from pathlib import Path
+
+    from csgsynth.bench.inversecsg import benchmark_tasks
+    from csgsynth.csg.evaluate import node_count
+    from csgsynth.csg.treeio import read_tree
+
+    data = Path(__file__).resolve().parents[1].parent / "shared/benchmarks/inversecsg"
+    models = ["011", "161", "067"]
+    if not all((data / m / "csg_high_res.off").exists() for m in models):
+        pytest.skip("the InverseCSG benchmark is not under ../shared")
+    runs = {}
+    for jobs, chosen in ((2, models), (1, models[:2])):
+        out = tmp_path / f"jobs{jobs}"
+        store = ResultStore(out / "r.jsonl")
+        tasks = benchmark_tasks(data, chosen, seed=0, timeout=60.0, volume_samples=20_000,
+                                trees_dir=str(out / "trees"))
+        summary = run_tasks(tasks, store, jobs=jobs, progress=False)
+        assert summary.done == len(chosen) and summary.failed == 0
+        runs[jobs] = (out, store.records())
+    out2, records = runs[2]
+    for m in models:
+        assert records[m]["status"] == "ok" and records[m]["valid"], records[m]
+        assert node_count(read_tree(out2 / "trees" / f"{m}.json")) == records[m]["nodes"]
+    out1, _ = runs[1]
+    for m in models[:2]:
+        assert (out1 / "trees" / f"{m}.json").read_bytes() == (out2 / "trees" / f"{m}.json").read_bytes()

@@ -88,3 +88,31 @@ def test_detect_is_byte_identical(model):
     assert texts[0] == texts[1]
     problem = json.loads(texts[0])
     assert problem["kind"] == "csgsynth.problem" and any(problem["labels"])
+
+
+def test_conflict_budgets_make_the_tree_independent_of_solver_speed(monkeypatch):
+    """With the default conflict budgets, a solver slowed down 50-fold (as on a loaded
+    machine) must give the same tree; wall-clock budgets alone would not."""
+    import time as _time
+
+    from csgsynth.csg.serialize import dumps
+    from csgsynth.encodings import sat
+    from csgsynth.synth.run import synthesize
+    from csgsynth.synth.testing import problem_from_tree
+
+    from csgsynth.csg.scad import parse_scad
+
+    problem = problem_from_tree(parse_scad(MODEL), n=20_000, seed=3)
+    fast = synthesize(problem, seed=0, volume_samples=0)
+    original = sat.SatSession.solve
+
+    def slow(self, time_limit, conflicts=None):
+        begin = _time.monotonic()
+        answer = original(self, time_limit, conflicts)
+        _time.sleep(min(49 * (_time.monotonic() - begin), 0.05))
+        return answer
+
+    monkeypatch.setattr(sat.SatSession, "solve", slow)
+    slowed = synthesize(problem, seed=0, volume_samples=0)
+    assert dumps(slowed.tree) == dumps(fast.tree)
+    assert np.array_equal(inside(fast.tree, problem.points), problem.labels)

@@ -9,7 +9,6 @@ import pytest
 from csgsynth.bsh.format import Bsh
 from csgsynth.bsh.solid import extract_bsh
 from csgsynth.cli import main
-from csgsynth.commands.synthesize import BACKENDS as CLI_BACKENDS
 from csgsynth.csg.evaluate import bounds, inside
 from csgsynth.csg.solids import Box
 from csgsynth.csg.tree import Leaf
@@ -93,7 +92,11 @@ def test_backend_and_minimizer_reach_synthesize(tmp_path):
         assert np.array_equal(inside(read_tree(out), problem.points), problem.labels)
 
 
-def test_cli_backend_choices_are_the_registry():
-    for name in CLI_BACKENDS:
+def test_cli_backend_choices_are_the_registry(capsys):
+    names = backend_registry.backend_names()
+    for name in names:
         assert backend_registry.get_backend(name).name == name
-    assert set(backend_registry.BACKENDS) == set(CLI_BACKENDS)
+    assert set(backend_registry.BACKENDS) == set(names)
+    with pytest.raises(SystemExit):
+        main(["synthesize", "--help"])
+    assert "{" + ",".join(names) + "}" in capsys.readouterr().out

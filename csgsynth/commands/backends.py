@@ -16,7 +16,8 @@ def register(subparsers) -> None:
 
 
 # Modules each synthesis backend imports when it runs (developer G's registry has no such field).
-_SYNTHESIS_REQUIRES = {"sat": ("pysat.solvers",), "smt": ("z3",)}
+_SYNTHESIS_REQUIRES = {"sat": ("pysat.solvers",), "smt": ("z3",), "qubo": ("dwave.samplers", "dimod", "pysat.solvers"),
+                       "ga": ()}
 
 
 def _importable(modules) -> tuple[bool, str]:
@@ -38,12 +39,15 @@ def rows() -> list[dict]:
         ok, why = availability(name)
         out.append(dict(kind="minimizer", name=name, available=ok, reason=why, exact=caps.exact,
                         time_limit=caps.time_limit, weights=caps.weights))
-    try:
-        from ..synth.backend import BACKENDS
-    except Exception:  # the synthesis package is optional for this listing
-        BACKENDS = {}
-    for name, backend in BACKENDS.items():
+    from ..synth.backend import backend_names, get_backend
+
+    for name in backend_names():
         ok, why = _importable(_SYNTHESIS_REQUIRES.get(name, ()))
+        if not ok:
+            out.append(dict(kind="synthesis", name=name, available=False, reason=why, exact=False,
+                            time_limit=True, weights=False))
+            continue
+        backend = get_backend(name)
         out.append(dict(kind="synthesis", name=name, available=ok, reason=why, exact=backend.proves_optimum,
                         time_limit=backend.time_limit, weights=False))
     return out

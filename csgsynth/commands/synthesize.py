@@ -20,13 +20,12 @@ import sys
 import time
 from pathlib import Path
 
-# The names the backend registry resolves (csgsynth.synth.backend.get_backend; qubo and
-# ga register on first use), listed here so that building the parser imports no solver.
-BACKENDS = ("sat", "smt", "qubo", "ga")
 BSH_SUFFIX = ".bsh.json"
 
 
 def register(subparsers) -> None:
+    from ..synth.backend import backend_names  # names only: no solver is imported
+
     parser = subparsers.add_parser(
         "synthesize",
         help="synthesize a compact CSG tree for a mesh or model",
@@ -40,7 +39,7 @@ def register(subparsers) -> None:
     parser.add_argument("--timeout", type=float, default=None,
                         help="wall budget in seconds for front end, synthesis and simplification; unfinished "
                              "segments fall back to Algorithm 1 (validation, if any, runs after)")
-    parser.add_argument("--backend", choices=BACKENDS, default="sat",
+    parser.add_argument("--backend", choices=backend_names(), default="sat",
                         help="CEGIS solver: sat (CaDiCaL), smt (z3), qubo (simulated annealing, SAT fallback), "
                              "ga (genetic algorithm; no optimality proofs) (default sat)")
     parser.add_argument("--minimizer", default="setcover-sat",
@@ -51,8 +50,13 @@ def register(subparsers) -> None:
     parser.add_argument("--bsh-resolution", type=int, default=64,
                         help="BSH grid of about RESOLUTION**3 voxels (default 64)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes for the segments (default 1)")
-    parser.add_argument("--attempt-time", type=float, default=2.0,
-                        help="seconds per CEGIS attempt before a split (default 2)")
+    parser.add_argument("--attempt-time", type=float, default=None,
+                        help="seconds per CEGIS attempt before a split (default 2; a 20 s safety net when "
+                             "--attempt-conflicts applies)")
+    parser.add_argument("--attempt-conflicts", type=int, default=20_000,
+                        help="effort per CEGIS attempt in SAT conflicts (sat backend; default 20000, half of it "
+                             "per leaf count): the tree then does not depend on the machine's speed; 0: use "
+                             "wall-clock budgets")
     parser.add_argument("--volume-samples", type=int, default=1_000_000, help="validation samples (0: skip)")
     parser.add_argument("--report", default=None, help="also write the result's metrics as JSON here")
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")
@@ -93,7 +97,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"[{time.perf_counter() - start:7.1f}s] {stage}: {message}", file=sys.stderr, flush=True)
 
     result = synthesize(args.model, seed=args.seed, timeout=args.timeout, backend=args.backend, jobs=args.jobs,
-                        attempt_time=args.attempt_time, minimizer=minimizer, volume_samples=args.volume_samples,
+                        attempt_time=args.attempt_time, minimizer=minimizer,
+                        attempt_conflicts=args.attempt_conflicts or None,
+                        size_conflicts=(args.attempt_conflicts // 2) or None if args.attempt_conflicts else None, volume_samples=args.volume_samples,
                         progress=progress)
     generation = None
     if bsh_target is not None:

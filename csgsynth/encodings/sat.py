@@ -182,11 +182,25 @@ class SatSession:
     def add_sample(self, key, literal_row: np.ndarray, label: bool) -> None:
         self._solver.append_formula(sample_cnf(self.template, self.pool, key, literal_row, label).clauses)
 
-    def solve(self, time_limit: float) -> bool | None:
-        """True (SAT), False (UNSAT) or None (time limit reached)."""
+    @property
+    def conflicts(self) -> int:
+        """Conflicts spent by this session's solver so far (a machine-independent effort)."""
+        return int(self._solver.accum_stats().get("conflicts", 0))
+
+    def solve(self, time_limit: float, conflicts: int | None = None) -> bool | None:
+        """True (SAT), False (UNSAT) or None (time limit or conflict budget reached).
+
+        ``conflicts`` bounds this call's effort in solver conflicts, which makes the
+        answer independent of the machine's speed and load (``time_limit`` is then
+        only a safety net).
+        """
         deadline = time.monotonic() + max(time_limit, 0.0)
+        start = self.conflicts
         while True:
-            self._solver.conf_budget(CONFLICT_SLICE)
+            step = CONFLICT_SLICE if conflicts is None else min(CONFLICT_SLICE, int(conflicts) - (self.conflicts - start))
+            if step <= 0:
+                return None
+            self._solver.conf_budget(step)
             result = self._solver.solve_limited()
             if result is not None:
                 self._model = self._solver.get_model() if result else None

@@ -43,6 +43,11 @@ from .solids import solid_candidates
 
 FRONTEND_VERSION = 2
 
+# Bytes of detector state per mesh face (RANSAC's per-face arrays, the face graph of
+# the selection, the patch lists), a bound rather than a measurement: the largest
+# benchmark mesh has 36,002 faces, and 2,000,000 faces exhausted 3 GB after minutes.
+DETECT_BYTES_PER_FACE = 2560
+
 
 @dataclass(frozen=True)
 class FrontendOptions:
@@ -61,7 +66,9 @@ class FrontendOptions:
         Range of the normal offsets of the near-surface samples.
     max_memory : int
         Bytes the sampling and sign matrices may use (default 1 GiB): it caps the
-        sample count and sets the chunk size of every (n, k) evaluation.
+        sample count and sets the chunk size of every (n, k) evaluation; detection
+        refuses meshes of more than ``max_memory / DETECT_BYTES_PER_FACE`` faces
+        (419,430 for 1 GiB) with a clear error rather than running out of memory.
     max_aux_planes, aux_min_gain : int
         At most this many auxiliary planes, each lowering the misclassified sample
         count by at least ``aux_min_gain``.
@@ -196,6 +203,11 @@ def build_problem(
     FrontendResult
     """
     check_mesh(mesh)
+    if detection is None and len(mesh.faces) * DETECT_BYTES_PER_FACE > options.max_memory:
+        limit = int(options.max_memory // DETECT_BYTES_PER_FACE)
+        raise InputError(
+            f"the mesh has {len(mesh.faces)} faces; surface detection handles at most {limit} within the memory "
+            f"budget of {options.max_memory >> 20} MB (--max-memory): decimate the mesh or raise the budget")
     report = progress or (lambda stage, message: None)
     timings: dict[str, float] = {}
     start = clock = time.perf_counter()

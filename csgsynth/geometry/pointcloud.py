@@ -48,6 +48,8 @@ def is_point_cloud_file(path) -> bool:
         return False
     with open(file, "rb") as handle:
         head = handle.read(65536)
+    if not head.startswith(b"ply"):
+        return False  # not PLY at all: the mesh reader names the problem
     end = head.find(b"end_header")
     header = head[: end if end >= 0 else len(head)].decode("ascii", "replace")
     for line in header.splitlines():
@@ -72,8 +74,15 @@ def read_point_cloud(path) -> tuple[np.ndarray, np.ndarray | None]:
     suffix = file.suffix.lower().lstrip(".")
     if suffix not in POINT_CLOUD_FORMATS:
         raise InputError(f"{file}: not a point-cloud format (expected {', '.join(POINT_CLOUD_FORMATS)})")
+    if suffix == "ply":
+        with open(file, "rb") as handle:
+            head = handle.read(65536)
+        if not head.startswith(b"ply") or b"end_header" not in head:
+            raise InputError(f"{file}: not a PLY file (no 'ply' ... 'end_header' header)")
     cloud = o3d.io.read_point_cloud(str(file), format=suffix)
     points = np.asarray(cloud.points, dtype=float)
+    if len(points) == 0:
+        raise InputError(f"{file}: no points could be read from this {suffix.upper()} file")
     normals = np.asarray(cloud.normals, dtype=float) if cloud.has_normals() else None
     return points, normals
 

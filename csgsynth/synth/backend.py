@@ -44,6 +44,9 @@ class Backend:
     incremental: bool = True
     time_limit: bool = True
     proves_optimum: bool = True
+    # Sessions take ``solve(time_limit, conflicts=n)`` and expose ``conflicts`` (spent so
+    # far): effort budgets that do not depend on the machine's speed or load.
+    conflict_budget: bool = False
 
     def session(self, template: Template, *, seed: int = 0) -> Session:
         return self.open(template, seed)
@@ -62,19 +65,28 @@ def _smt(template: Template, seed: int) -> Session:
 
 
 BACKENDS: dict[str, Backend] = {
-    "sat": Backend("sat", "CNF over an IDPool, CaDiCaL 1.9.5 through PySAT (incremental)", _sat),
+    "sat": Backend("sat", "CNF over an IDPool, CaDiCaL 1.9.5 through PySAT (incremental)", _sat, conflict_budget=True),
     "smt": Backend("smt", "integer choices and Boolean values in z3 (incremental)", _smt),
 }
 
 
+# Backends in their own modules, registered on first use (their solvers import slowly).
+LAZY_BACKENDS = {"qubo": ("dwave.samplers", "dimod"), "ga": ()}
+
+
 def get_backend(name: str) -> Backend:
     """The registered backend called ``name``; InputError naming the choices otherwise."""
-    if name in ("qubo", "ga") and name not in BACKENDS:  # they register themselves; here so workers see them too
+    if name in LAZY_BACKENDS and name not in BACKENDS:  # they register themselves; here so workers see them too
         importlib.import_module(f"{__package__}.{name}_backend")
     try:
         return BACKENDS[name]
     except KeyError:
-        raise InputError(f"unknown synthesis backend {name!r}; choose one of {', '.join(sorted(BACKENDS))}") from None
+        raise InputError(f"unknown synthesis backend {name!r}; choose one of {', '.join(backend_names())}") from None
 
 
-__all__ = ["Session", "SynthesisBackend", "Backend", "BACKENDS", "get_backend"]
+def backend_names() -> tuple[str, ...]:
+    """Every synthesis backend name, the lazily registered ones included, without importing them."""
+    return tuple(dict.fromkeys([*BACKENDS, *LAZY_BACKENDS]))
+
+
+__all__ = ["Session", "SynthesisBackend", "Backend", "BACKENDS", "LAZY_BACKENDS", "get_backend", "backend_names"]

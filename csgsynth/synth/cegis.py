@@ -75,6 +75,8 @@ def cegis(
     batch: int = 4,
     seed: int = 0,
     size_time: float | None = None,
+    conflicts: int | None = None,
+    size_conflicts: int | None = None,
 ) -> CegisResult:
     """Find a minimal program over literal columns that reproduces ``labels``.
 
@@ -99,6 +101,11 @@ def cegis(
         Seconds allowed per leaf count (best effort, as the paper runs Sketch): past
         it the next size is tried and the answer is no longer ``optimal``. Default:
         no per-size limit (exact iterative deepening within ``time_limit``).
+    conflicts, size_conflicts : int, optional
+        Effort budgets in solver conflicts for the whole run and per leaf count, used
+        instead of ``size_time`` when the backend supports them (``sat``): the answer
+        then does not depend on the machine's speed or load, and ``time_limit`` is
+        only a safety net.
     """
     start = time.monotonic()
     vals = np.asarray(values, bool)
@@ -115,6 +122,9 @@ def cegis(
     rank = np.empty(m, int)
     rank[priority] = np.arange(m)
     engine = get_backend(backend) if isinstance(backend, str) else backend
+    effort = conflicts is not None and getattr(engine, "conflict_budget", False)
+    spent = 0  # conflicts of the closed sessions (effort mode)
+    per_size = int(size_conflicts) if size_conflicts is not None else 1 << 62
 
     def elapsed() -> float:
         return time.monotonic() - start
@@ -136,20 +146,21 @@ def cegis(
     for leaves in range(2, max_leaves + 1):
         template = Template(c, leaves, complements)
         session = engine.session(template, seed=seed)
-        size_end = elapsed() + (np.inf if size_time is None else size_time)
+        size_end = elapsed() + (np.inf if size_time is None or effort else size_time)
         try:
             for p in chosen:
                 session.add_sample(int(p), vals[p], bool(lab[p]))
             while True:
                 remaining = min(time_limit, size_end) - elapsed()
-                if remaining <= 0:
+                budget = min(int(conflicts) - spent, per_size) - session.conflicts if effort else None
+                if remaining <= 0 or (effort and budget <= 0):
                     answer = None
                 else:
-                    answer = session.solve(remaining)
+                    answer = session.solve(remaining, conflicts=budget) if effort else session.solve(remaining)
                     rounds += 1
                     log.append((leaves, len(chosen), answer, round(elapsed(), 3)))
                 if answer is None:
-                    if elapsed() >= time_limit:
+                    if elapsed() >= time_limit or (effort and spent + session.conflicts >= int(conflicts)):
                         return result("timeout", lower=lower, samples=len(chosen), rounds=rounds)
                     break  # this size took too long: best effort, try the next one
                 if answer is False:
@@ -166,6 +177,8 @@ def cegis(
                 for p in new:
                     session.add_sample(int(p), vals[p], bool(lab[p]))
         finally:
+            if effort:
+                spent += session.conflicts
             session.close()
     return result("too_large", lower=lower, samples=len(chosen), rounds=rounds)
 

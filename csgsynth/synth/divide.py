@@ -63,11 +63,15 @@ class DivideOptions:
     seed : int
     neighbourhood : float
         Growth of a segment's box, in units of its diagonal, when choosing literals.
+    attempt_conflicts, size_conflicts : int or None
+        Effort budgets of one attempt and of one leaf count in SAT conflicts
+        (``sat`` backend): with them the parts' trees do not depend on the machine's
+        speed or load, and ``attempt_time`` / ``size_time`` are only safety nets.
     max_part : int
         A part with more positive CITs than this is split without a CEGIS attempt
-        when its greedy cover needs more than ``max_leaves`` leaves (such attempts
-        almost always run out of time: measured on model 145, every attempt on a
-        part of more than 44 positives failed).
+        (such attempts almost always run out of budget: measured on model 145, every
+        attempt on a part of more than 44 positives failed, and on model 068 the
+        greedy covers of the big parts cost more than all the solving).
     """
 
     backend: str = "sat"
@@ -79,6 +83,8 @@ class DivideOptions:
     seed: int = 0
     neighbourhood: float = 0.5
     max_part: int = 48
+    attempt_conflicts: int | None = None
+    size_conflicts: int | None = None
 
 
 @dataclass(frozen=True)
@@ -196,6 +202,8 @@ def _assemble(path: str, done: dict) -> tuple[Node, set[str]]:
     if record.status != "split":
         return tree, {path}
     halves = [_assemble(child, done) for child in (f"{path}.0", f"{path}.1") if child in done]
+    if tree is None:  # a huge part: the union of its halves, unpruned (the optimization pass prunes)
+        return Union(*(t for t, _ in halves)), set().union(*(u for _, u in halves))
     union = _pruned(Union(*(t for t, _ in halves)), np.concatenate([part, np.flatnonzero(~_STATE["labels"])]))
     if node_count(tree) <= node_count(union):
         return tree, {path}
@@ -254,26 +262,32 @@ def _attempt(path: str, positives: np.ndarray):
     values, labels = _STATE["values"], _STATE["labels"]
     start = time.monotonic()
     negatives = np.flatnonzero(~labels)
-    columns = relevant_columns(values, _STATE["points"], positives, negatives, _STATE["surface_index"], options.neighbourhood, _STATE["counts"])
     remaining = np.inf if options.deadline is None else options.deadline - time.time()
+    if len(positives) > options.max_part and remaining > 0.05:
+        # Beyond what one template covers in budget: split at once, without even the
+        # greedy cover (whose cost grows with positives x negatives); the union of
+        # the halves' trees stands for the part.
+        record = SegmentRecord(segment=_part_segment(positives), path=path, positives=len(positives), literals=0,
+                               status="split", leaves=0, optimal=False, proven_lower=0, samples=0, rounds=0,
+                               seconds=time.monotonic() - start,
+                               reason=f"not attempted: {len(positives)} positive CITs (> max_part {options.max_part})")
+        return ("split", None, record)
+    if remaining <= 0.05:  # no literal selection either: Algorithm 1 at once
+        record = SegmentRecord(segment=_part_segment(positives), path=path, positives=len(positives), literals=0,
+                               status="fallback", leaves=0, optimal=False, proven_lower=0, samples=0, rounds=0,
+                               seconds=time.monotonic() - start, reason="time budget exhausted")
+        return ("fallback", _algorithm1(positives, np.zeros(0, int)), record)
+    columns = relevant_columns(values, _STATE["points"], positives, negatives, _STATE["surface_index"], options.neighbourhood, _STATE["counts"])
     base = dict(segment=_part_segment(positives), path=path, positives=len(positives), literals=len(columns))
-    if remaining <= 0.05:
-        record = SegmentRecord(**base, status="fallback", leaves=0, optimal=False, proven_lower=0,
-                               samples=0, rounds=0, seconds=time.monotonic() - start, reason="time budget exhausted")
-        return ("fallback", _algorithm1(positives, columns), record)
     # The greedy cover is valid and cheap; CEGIS only looks for strictly smaller trees.
     rows = np.concatenate([positives, negatives])
     greedy = _pruned(_algorithm1(positives, columns), rows)
     bound = max(1, min(options.max_leaves, leaf_count(greedy) - 1))
-    if len(positives) > options.max_part and leaf_count(greedy) > options.max_leaves:
-        record = SegmentRecord(**base, status="split", leaves=0, optimal=False, proven_lower=0, samples=0, rounds=0,
-                               seconds=time.monotonic() - start,
-                               reason=f"not attempted: {len(positives)} positive CITs, greedy cover of {leaf_count(greedy)} leaves")
-        return ("split", greedy, record)
     limit = min(options.attempt_time, remaining)
     result = cegis(values[np.ix_(rows, columns)], labels[rows], _STATE["counts"][rows], backend=options.backend,
                    max_leaves=bound, time_limit=limit, seed=options.seed,
-                   size_time=None if options.size_time is None else min(options.size_time, limit))
+                   size_time=None if options.size_time is None else min(options.size_time, limit),
+                   conflicts=options.attempt_conflicts, size_conflicts=options.size_conflicts)
     stats = dict(leaves=result.leaves, optimal=result.optimal, proven_lower=result.proven_lower,
                  samples=result.samples, rounds=result.rounds, seconds=time.monotonic() - start)
     if result.solved:

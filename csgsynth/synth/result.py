@@ -50,6 +50,7 @@ class Result:
             f"  (CIT errors {m['cit_errors']}, volume-sample errors {m['volume_errors']} of {m['volume_samples']};"
             f" mesh disagrees with a pure CIT's label at {m.get('volume_mesh_disagreements', 0)})",
             f"segments {m['segments']}  optimal {m['optimal_segments']}  fell back {m['fallback_segments']}"
+            + (f"  greedy covers kept {m['greedy_parts']}" if m.get("greedy_parts") else "")
             + ("  [time limit reached]" if m.get("timed_out") else ""),
         ]
         opt = self.info.get("optimization") or {}

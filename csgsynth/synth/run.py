@@ -67,10 +67,12 @@ def synthesize(
     timeout: float | None = None,
     backend: str = "sat",
     jobs: int = 1,
-    attempt_time: float = 2.0,
+    attempt_time: float | None = None,
     size_time: float | None = 2.0,
     max_leaves: int = 16,
     minimizer: str | None = "setcover-sat",
+    attempt_conflicts: int | None = 20_000,
+    size_conflicts: int | None = 10_000,
     volume_samples: int = 1_000_000,
     frontend_options=None,
     progress=None,
@@ -83,14 +85,21 @@ def synthesize(
     seed : int
         Seeds the front end, the CEGIS sample choice and the validation samples.
     timeout : float, optional
-        Wall budget in seconds for the front end, synthesis and simplification; on
-        expiry unfinished parts fall back to Algorithm 1 (the result says which)
-        and the best valid tree is returned. Validation runs after it.
-    backend : {"sat", "smt"}
+        Wall budget in seconds for the front end, synthesis, simplification and
+        the optimization pass (which gets the last 40%, at most 60 s, and at least
+        3 s); on expiry unfinished parts fall back to Algorithm 1 (the result
+        says which) and the best valid tree is returned. Validation runs after it.
+    backend : {"sat", "smt", "qubo", "ga"}
     jobs : int
         Worker processes for the parts.
     attempt_time, size_time, max_leaves
-        See :class:`~csgsynth.synth.divide.DivideOptions`.
+        See :class:`~csgsynth.synth.divide.DivideOptions`. ``attempt_time`` defaults
+        to 2 s, or to a 20 s safety net when a conflict budget applies.
+    attempt_conflicts, size_conflicts : int or None
+        Effort per CEGIS attempt and per leaf count in SAT conflicts (backends with
+        ``conflict_budget``, i.e. ``sat``): the default, so that the same seed gives
+        the same tree on any machine under any load, unless ``timeout`` strikes.
+        None: wall-clock budgets (``attempt_time``, ``size_time``) instead.
     minimizer : str or None
         Remaining-solid minimizer of the optimization pipeline of Friedrich et al.
         (:func:`~csgsynth.synth.pipeline.optimize_tree`) run on the simplified tree;
@@ -112,17 +121,30 @@ def synthesize(
         raise InputError(f"timeout must be positive, got {timeout}")
     if jobs < 1:
         raise InputError(f"jobs must be at least 1, got {jobs}")
+    for name, value in (("attempt_conflicts", attempt_conflicts), ("size_conflicts", size_conflicts)):
+        if value is not None and value < 1:
+            raise InputError(f"{name} must be a positive number of conflicts, got {value}")
     problem, mesh, timing, stats = load_input(model, seed=seed, frontend_options=frontend_options, progress=report)
     timing = {k: float(v) for k, v in timing.items() if k != "total"}
-    # Keep a tenth of the budget (at most 30 s) for simplification and validation.
-    deadline = None if timeout is None else wall_start + timeout - min(0.1 * timeout, 30.0)
+    # Keep 40% of the budget (at most 60 s) for simplification and the optimization pass:
+    # on big models the pass gains more per second than CEGIS (model 068: 2617 -> 1355
+    # nodes with 5 s for it, -> 931 with 30 s).
+    deadline = None if timeout is None else wall_start + timeout - min(0.4 * timeout, 60.0)
     from ..encodings.template import literals_from_problem
+    from .backend import get_backend
+
+    effort = attempt_conflicts is not None and get_backend(backend).conflict_budget
+    if not effort:
+        attempt_conflicts = size_conflicts = None
+    if attempt_time is None:
+        attempt_time = 20.0 if effort else 2.0
 
     clock = time.perf_counter()
     literals = literals_from_problem(problem)
     report("synth", f"{len(problem.positive)} positive / {len(problem.negative)} negative CITs, {len(literals.nodes)} literals")
     options = DivideOptions(backend=backend, jobs=jobs, attempt_time=attempt_time, size_time=size_time,
-                            max_leaves=max_leaves, deadline=deadline, seed=seed)
+                            max_leaves=max_leaves, deadline=deadline, seed=seed,
+                            attempt_conflicts=attempt_conflicts, size_conflicts=size_conflicts)
     raw, records = divide_and_conquer(problem, literals, options)
     timing["synth"] = time.perf_counter() - clock
     clock = time.perf_counter()
@@ -142,7 +164,8 @@ def synthesize(
     optimization = {}
     if minimizer not in (None, "none"):
         report("optimize", f"{simplified_nodes} nodes; optimization pipeline with {minimizer}")
-        tree, optimization = optimize_result(tree, problem, minimizer, seed=seed)
+        budget = 60.0 if timeout is None else float(np.clip(wall_start + timeout - time.time(), 3.0, 60.0))
+        tree, optimization = optimize_result(tree, problem, minimizer, seed=seed, time_limit=budget)
     timing["optimize"] = time.perf_counter() - clock
     clock = time.perf_counter()
     cit_errors = int(np.sum(inside(tree, problem.points) != problem.labels))
@@ -167,11 +190,15 @@ def synthesize(
         "parts": len(used),
         "optimal_segments": sum(r.optimal for r in used),
         "fallback_segments": sum(r.status == "fallback" for r in used),
+        # Parts whose CEGIS attempt failed and whose own greedy cover beat the union of
+        # their halves' trees: Algorithm-1 style covers too, counted apart.
+        "greedy_parts": sum(r.status == "split" for r in used),
         "timed_out": any("time budget" in r.reason for r in records),
     }
     info = {"timing": timing, "frontend": stats,
             "options": {"seed": seed, "timeout": timeout, "backend": backend, "jobs": jobs,
                         "attempt_time": attempt_time, "size_time": size_time, "max_leaves": max_leaves,
+                        "attempt_conflicts": attempt_conflicts, "size_conflicts": size_conflicts,
                         "minimizer": minimizer},
             "optimization": optimization}
     return Result(tree, problem, metrics, info, tuple(records))
@@ -198,9 +225,13 @@ def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int =
     start = time.perf_counter()
     history = [node_count(tree)]
     for round_ in range(rounds):
+        left = time_limit - (time.perf_counter() - start)
+        if round_ and left < 0.5 * time_limit:
+            break  # a second round only while most of the budget is left
         try:
             sampled = sample_tree(tree, samples=samples, seed=seed + round_, extra_points=problem.points)
-            out = optimize_tree(tree, minimizer=minimizer, seed=seed + round_, time_limit=time_limit, problem=sampled)
+            out = optimize_tree(tree, minimizer=minimizer, seed=seed + round_, time_limit=max(0.5 * left, 1.0),
+                                problem=sampled)
         except InputError:
             break
         candidate = _bounded(out.tree, problem)

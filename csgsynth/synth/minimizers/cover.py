@@ -54,7 +54,10 @@ def prime_chart(table: LiteralTable, *, deadline: float | None = None, max_cubes
         found = stop.primes
         covered = coverage(found, table.on).any(axis=0) if len(found) else np.zeros(len(table.on), bool)
         rest = LiteralTable(atoms=table.atoms, on=table.on[~covered], off=table.off)
-        primes = np.unique(np.concatenate([found, expand_minterms(rest)]), axis=0)
+        # The expansion may take as long again as the search had (at least 5 s): cut
+        # earlier, minterms stay unexpanded and the cover gets much worse.
+        late = None if deadline is None else deadline + max(5.0, deadline - start)
+        primes = np.unique(np.concatenate([found, expand_minterms(rest, deadline=late)]), axis=0)
         complete = False
     cover = coverage(primes, table.on)
     return PrimeChart(primes, cover, cube_weights(primes, table), complete, time.monotonic() - start)
@@ -75,41 +78,52 @@ def greedy_cover(cover: np.ndarray, weights: np.ndarray) -> np.ndarray:
         Indices of the chosen sets, sorted.
     """
     uncovered = np.ones(cover.shape[1], dtype=bool)
-    chosen: list[int] = []
+    return prune_cover(cover, weights, np.array(_greedy_add(cover, weights, uncovered, []), dtype=int))
+
+
+def _greedy_add(cover: np.ndarray, weights: np.ndarray, uncovered: np.ndarray, chosen: list[int]) -> list[int]:
+    """Add the set of best gain per weight until nothing is uncovered (``chosen`` grows).
+
+    The gains are kept up to date by subtracting what each choice newly covers, so
+    the whole run costs one pass over ``cover`` rather than one per choice.
+    """
     w = np.maximum(np.asarray(weights, float), 1e-9)
+    uncovered = uncovered.copy()
+    gain = cover[:, uncovered].sum(axis=1).astype(np.int64)
     while uncovered.any():
-        gain = cover[:, uncovered].sum(axis=1)
         if gain.max(initial=0) == 0:
             raise InputError("set cover instance has an element that no set contains")
         best = int(np.argmax(np.where(gain > 0, gain / w, -1.0)))
         chosen.append(best)
-        uncovered &= ~cover[best]
-    return prune_cover(cover, weights, np.array(chosen, dtype=int))
+        newly = np.flatnonzero(cover[best] & uncovered)
+        uncovered[newly] = False
+        gain -= cover[:, newly].sum(axis=1)
+    return chosen
 
 
 def prune_cover(cover: np.ndarray, weights: np.ndarray, chosen) -> np.ndarray:
     """Drop chosen sets whose elements the other chosen sets cover, heaviest first."""
     kept = list(dict.fromkeys(int(i) for i in chosen))
+    if not kept:
+        return np.array([], dtype=int)
+    # How many kept sets hold each element: a set can go when all its elements have
+    # another (one pass, not one cover test per set).
+    count = cover[kept].sum(axis=0).astype(np.int64)
+    if not (count > 0).all():  # not a cover: nothing is redundant
+        return np.array(sorted(kept), dtype=int)
+    alive = set(kept)
     for i in sorted(kept, key=lambda k: -weights[k]):
-        rest = [k for k in kept if k != i]
-        if rest and cover[rest].any(axis=0).all():
-            kept = rest
-    return np.array(sorted(kept), dtype=int)
+        if len(alive) > 1 and np.all(count[cover[i]] >= 2):
+            alive.discard(i)
+            count -= cover[i]
+    return np.array(sorted(alive), dtype=int)
 
 
 def repair_cover(cover: np.ndarray, weights: np.ndarray, chosen) -> np.ndarray:
     """Make any selection a cover: add sets greedily for uncovered elements, then prune."""
     chosen = [int(i) for i in chosen]
     uncovered = ~cover[chosen].any(axis=0) if chosen else np.ones(cover.shape[1], dtype=bool)
-    w = np.maximum(np.asarray(weights, float), 1e-9)
-    while uncovered.any():
-        gain = cover[:, uncovered].sum(axis=1)
-        if gain.max(initial=0) == 0:
-            raise InputError("set cover instance has an element that no set contains")
-        best = int(np.argmax(np.where(gain > 0, gain / w, -1.0)))
-        chosen.append(best)
-        uncovered &= ~cover[best]
-    return prune_cover(cover, weights, chosen)
+    return prune_cover(cover, weights, _greedy_add(cover, weights, uncovered, chosen))
 
 
 def cover_cost(weights: np.ndarray, chosen) -> int:
