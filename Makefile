@@ -43,9 +43,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/io_eval.py --data $(DATA)
-	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS)
+	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 100 --task-time-limit 290
 	for part in inflated shipped qubo qubo-random report; do $(PY) benchmarks/minimizers.py $$part --data $(DATA) || exit 1; done
 	$(PY) benchmarks/bsh.py --data $(DATA)
+	$(PY) benchmarks/bsh.py --trees benchmarks/results/trees --out benchmarks/results/bsh.ours.json
 	$(PY) -m csgsynth.cli report benchmarks/results -o benchmarks/results/report --data $(DATA) --force
 
 fuzz: $(STAMP)

@@ -407,7 +407,9 @@ def main(argv=None) -> int:
     parser.add_argument("--backends", default=",".join(BACKENDS))
     parser.add_argument("--minimizers", default=",".join(MINIMIZERS), help="after SAT synthesis ('' for none)")
     parser.add_argument("--timeout", type=float, default=60.0, help="synthesize() budget per model and backend")
-    parser.add_argument("--attempt-time", type=float, default=8.0)
+    parser.add_argument("--attempt-time", type=float, default=None,
+                        help="seconds per CEGIS attempt (default: synthesize()'s, 2 s, or a 20 s safety net "
+                             "beside the sat backend's conflict budget)")
     parser.add_argument("--minimizer-time", type=float, default=30.0, help="seconds per minimizer call")
     parser.add_argument("--volume-samples", type=int, default=200_000)
     parser.add_argument("--seed", type=int, default=0)
