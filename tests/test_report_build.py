@@ -65,3 +65,21 @@ def test_report_without_results_is_a_clear_error(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "csgsynth.cli", "report", str(tmp_path / "empty"), "-o",
                            str(tmp_path / "r")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "no benchmark results" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_minimizer_time_plot_comes_from_the_per_run_records(tmp_path):
+    """minimizers.json holds aggregates only; the time-vs-size plot reads the per-run
+    JSONL records (a torn last line is skipped) and plots one point per run."""
+    from csgsynth.report.build import build_report, load_inputs
+
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "minimizers.json").write_text(json.dumps({"shipped": {"qm": {"trees": 2}}}))
+    lines = [json.dumps({"minimizer": m, "nodes_in": n, "timing": {"total": t}})
+             for m, n, t in (("qm", 7, 0.01), ("ga", 91, 2.5), ("qm", 30, 0.2))]
+    (results / "minimizers.shipped.jsonl").write_text("\n".join(lines) + '\n{"minimizer": "qm", "nodes')
+    runs = load_inputs(results, None).minimizers["runs"]
+    assert sorted((r["minimizer"], r["size"], r["seconds"]) for r in runs) == [("ga", 91, 2.5), ("qm", 7, 0.01), ("qm", 30, 0.2)]
+    written = build_report(results, tmp_path / "out", html=False)
+    png = tmp_path / "out" / "minimizer_time.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", written

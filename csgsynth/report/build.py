@@ -47,6 +47,9 @@ def load_inputs(results: Path, published: Path | None) -> ReportInputs:
     if jsonl.exists():
         inputs.synthesis = dict(sorted(ResultStore(jsonl).records().items()))
     inputs.minimizers = _load_json(results / "minimizers.json")
+    runs = _minimizer_runs(results)
+    if runs and isinstance(inputs.minimizers, dict) and not inputs.minimizers.get("runs"):
+        inputs.minimizers = {**inputs.minimizers, "runs": runs}
     inputs.bsh = _load_json(results / "bsh.json")
     inputs.backends = _load_json(results / "backends.json")
     if published is not None and published.exists():
@@ -54,6 +57,24 @@ def load_inputs(results: Path, published: Path | None) -> ReportInputs:
     if not (inputs.synthesis or inputs.minimizers or inputs.bsh or inputs.backends):
         raise InputError(f"no benchmark results in {results} (expected inversecsg.jsonl, minimizers.json or bsh.json)")
     return inputs
+
+
+def _minimizer_runs(results: Path) -> list[dict]:
+    """Per-run points (minimizer, input nodes, seconds) from the minimizer benchmark's JSONL files."""
+    runs = []
+    for name in ("minimizers.shipped.jsonl", "minimizers.inflated.jsonl"):
+        path = results / name
+        if not path.exists():
+            continue
+        for line in path.read_text().splitlines():
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # a torn last line of an interrupted run
+            seconds = (record.get("timing") or {}).get("total")
+            if isinstance(record, dict) and record.get("minimizer") and seconds is not None:
+                runs.append({"minimizer": record["minimizer"], "size": record.get("nodes_in", 0), "seconds": seconds})
+    return runs
 
 
 def _fmt(value, digits: int = 3) -> str:
