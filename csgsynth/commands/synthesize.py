@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     result = synthesize(args.model, seed=args.seed, timeout=args.timeout, backend=args.backend, jobs=args.jobs,
                         attempt_time=args.attempt_time, minimizer=minimizer,
                         attempt_conflicts=args.attempt_conflicts or None,
-                        size_conflicts=(args.attempt_conflicts // 2) or None if args.attempt_conflicts else None, volume_samples=args.volume_samples,
+                        size_conflicts=(args.attempt_conflicts // 2) or None, volume_samples=args.volume_samples,
                         progress=progress)
     generation = None
     if bsh_target is not None:

@@ -236,9 +236,12 @@ def _run_parallel(state, root, options, done, records) -> None:
 
 def _crash_outcome(path: str, part: np.ndarray, reason: str):
     tree = _algorithm1(part, np.zeros(0, int))
-    record = SegmentRecord(_part_segment(part), path, len(part), len(_STATE["problem"].surfaces), "fallback",
-                           0, False, 0, 0, 0, 0.0, reason)
-    return ("fallback", tree, record)
+    return ("fallback", tree, _unattempted(path, part, "fallback", reason, 0.0, len(_STATE["problem"].surfaces)))
+
+
+def _unattempted(path: str, part: np.ndarray, status: str, reason: str, seconds: float, literals: int = 0) -> SegmentRecord:
+    """The record of a part no CEGIS ran on (zero solver statistics)."""
+    return SegmentRecord(_part_segment(part), path, len(part), literals, status, 0, False, 0, 0, 0, seconds, reason)
 
 
 def _part_segment(part: np.ndarray) -> int:
@@ -263,20 +266,17 @@ def _attempt(path: str, positives: np.ndarray):
     start = time.monotonic()
     negatives = np.flatnonzero(~labels)
     remaining = np.inf if options.deadline is None else options.deadline - time.time()
-    if len(positives) > options.max_part and remaining > 0.05:
+    if remaining <= 0.05:  # no literal selection either: Algorithm 1 at once
+        record = _unattempted(path, positives, "fallback", "time budget exhausted", time.monotonic() - start)
+        return ("fallback", _algorithm1(positives, np.zeros(0, int)), record)
+    if len(positives) > options.max_part:
         # Beyond what one template covers in budget: split at once, without even the
         # greedy cover (whose cost grows with positives x negatives); the union of
         # the halves' trees stands for the part.
-        record = SegmentRecord(segment=_part_segment(positives), path=path, positives=len(positives), literals=0,
-                               status="split", leaves=0, optimal=False, proven_lower=0, samples=0, rounds=0,
-                               seconds=time.monotonic() - start,
-                               reason=f"not attempted: {len(positives)} positive CITs (> max_part {options.max_part})")
+        record = _unattempted(path, positives, "split",
+                              f"not attempted: {len(positives)} positive CITs (> max_part {options.max_part})",
+                              time.monotonic() - start)
         return ("split", None, record)
-    if remaining <= 0.05:  # no literal selection either: Algorithm 1 at once
-        record = SegmentRecord(segment=_part_segment(positives), path=path, positives=len(positives), literals=0,
-                               status="fallback", leaves=0, optimal=False, proven_lower=0, samples=0, rounds=0,
-                               seconds=time.monotonic() - start, reason="time budget exhausted")
-        return ("fallback", _algorithm1(positives, np.zeros(0, int)), record)
     columns = relevant_columns(values, _STATE["points"], positives, negatives, _STATE["surface_index"], options.neighbourhood, _STATE["counts"])
     base = dict(segment=_part_segment(positives), path=path, positives=len(positives), literals=len(columns))
     # The greedy cover is valid and cheap; CEGIS only looks for strictly smaller trees.
