@@ -15,7 +15,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from ..encodings.template import Step, Template
-from ..errors import InputError
+from ..errors import InputError, SolverError
 
 
 class Session(Protocol):
@@ -32,6 +32,26 @@ class SynthesisBackend(Protocol):
     name: str
 
     def session(self, template: Template, *, seed: int = 0) -> Session: ...
+
+
+class RecordingSession:
+    """What the sessions that search for a program themselves (``qubo``, ``ga``) share:
+    the program of the last successful solve, and their ``stats`` dict appended once
+    to an optional ``_log`` list when they close."""
+
+    _program: tuple[Step, ...] | None = None
+    _log: list | None = None
+    stats: dict
+
+    def program(self) -> tuple[Step, ...]:
+        if self._program is None:
+            raise SolverError("no program: the last solve found none")
+        return self._program
+
+    def close(self) -> None:
+        if self._log is not None:
+            self._log.append(dict(self.stats))
+            self._log = None
 
 
 @dataclass(frozen=True)
@@ -89,4 +109,4 @@ def backend_names() -> tuple[str, ...]:
     return tuple(dict.fromkeys([*BACKENDS, *LAZY_BACKENDS]))
 
 
-__all__ = ["Session", "SynthesisBackend", "Backend", "BACKENDS", "LAZY_BACKENDS", "get_backend", "backend_names"]
+__all__ = ["Session", "SynthesisBackend", "RecordingSession", "Backend", "BACKENDS", "LAZY_BACKENDS", "get_backend", "backend_names"]

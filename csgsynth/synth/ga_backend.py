@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..encodings.template import Step, Template, program_values
-from ..errors import InputError, SolverError
-from .backend import BACKENDS, Backend
+from ..errors import InputError
+from .backend import BACKENDS, Backend, RecordingSession
 from .minimizers import Deadline
 from .minimizers.ga import DIFFERENCE, INTERSECTION, UNION, GaSettings, Scorer, evolve
 
@@ -63,7 +63,7 @@ def creature_program(creature: tuple, n_literals: int) -> tuple[Step, ...]:
     return tuple(steps)
 
 
-class GaSession:
+class GaSession(RecordingSession):
     """CEGIS proposals from the GA; never an UNSAT proof.
 
     Parameters
@@ -123,16 +123,6 @@ class GaSession:
                 return True
         self.stats["unknown"] += 1
         return None
-
-    def program(self) -> tuple[Step, ...]:
-        if self._program is None:
-            raise SolverError("no program: the last solve found none")
-        return self._program
-
-    def close(self) -> None:
-        if self._log is not None:
-            self._log.append(dict(self.stats))
-            self._log = None
 
 
 def ga_backend(*, settings: GaSettings = GaSettings(), log: list | None = None) -> Backend:

@@ -29,12 +29,12 @@ import numpy as np
 
 from ..encodings.qubo_synthesis import candidate_terms, cover_program, cover_qubo, min_cover_cost
 from ..encodings.template import Step, Template
-from ..errors import InputError, SolverError
-from .backend import BACKENDS, Backend
+from ..errors import InputError
+from .backend import BACKENDS, Backend, RecordingSession
 from .minimizers.cover import cover_cost, repair_cover
 
 
-class QuboSession:
+class QuboSession(RecordingSession):
     """CEGIS proposals from annealing; SAT on the same template as fallback.
 
     Parameters
@@ -136,15 +136,8 @@ class QuboSession:
             self._program = self._sat.program()
         return answer
 
-    def program(self) -> tuple[Step, ...]:
-        if self._program is None:
-            raise SolverError("no program: the last solve found none")
-        return self._program
-
     def close(self) -> None:
-        if self._log is not None:
-            self._log.append(dict(self.stats))
-            self._log = None
+        super().close()
         if self._sat is not None:
             self._sat.close()
             self._sat = None
