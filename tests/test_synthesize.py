@@ -113,3 +113,27 @@ def test_sample_tree_extra_points_are_cits_of_the_tree_problem():
     keys = {row.tobytes() for row in np.packbits(np.asarray(sampled.signs, bool), axis=1)}
     extra = np.packbits(sign_matrix(sampled.surfaces, problem.points), axis=1)
     assert all(row.tobytes() in keys for row in extra)
+
+
+def test_solid_leaves_gather_planes_without_changing_the_solid():
+    """With box / cylinder leaves the tree has fewer nodes and the same inside on
+    the CITs and on fresh samples of the sampled box; without, one leaf per plane."""
+    from csgsynth.csg.surfaces import Plane
+    from csgsynth.csg.tree import walk
+
+    folder = DATA / "112"
+    if not folder.is_dir():
+        pytest.skip("benchmark data not available")
+    from csgsynth.geometry.io import load_mesh
+
+    mesh = load_mesh(folder / "csg_high_res.off")
+    solid = synthesize(mesh, seed=0, timeout=60, volume_samples=0)
+    planes = synthesize(mesh, seed=0, timeout=60, volume_samples=0, solid_leaves=False)
+    problem = solid.problem
+    assert np.array_equal(inside(solid.tree, problem.points), problem.labels)
+    assert solid.metrics["nodes_before_contract"] == planes.metrics["nodes"]
+    assert solid.metrics["nodes"] < planes.metrics["nodes"]
+    pts = np.random.default_rng(3).uniform(problem.bbox[0], problem.bbox[1], (100_000, 3))
+    assert np.array_equal(inside(solid.tree, pts), inside(planes.tree, pts))
+    plane_leaves = [n for n in walk(solid.tree) if isinstance(n, Leaf) and isinstance(n.primitive, Plane)]
+    assert len(plane_leaves) < sum(isinstance(n, Leaf) and isinstance(n.primitive, Plane) for n in walk(planes.tree))

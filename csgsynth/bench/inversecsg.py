@@ -89,19 +89,20 @@ def markdown_table(records: dict[str, dict]) -> str:
     def fmt(value, spec):
         return "–" if value is None else format(value, spec)
 
-    head = ("| model | status | nodes | InverseCSG | truth | valid | rel. vol. err | Hausdorff | front s | synth s "
+    head = ("| model | status | nodes | plane leaves | InverseCSG | truth | valid | rel. vol. err | Hausdorff | front s | synth s "
             "| opt s | total s | optimal / parts | fallback |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     done = []
     for model, r in records.items():
         if r.get("status") != "ok":
-            lines.append(f"| {model} | {r.get('status')}: {str(r.get('error', ''))[:50]} |" + " |" * 12)
+            lines.append(f"| {model} | {r.get('status')}: {str(r.get('error', ''))[:50]} |" + " |" * 13)
             continue
         done.append(r)
         t = r.get("timing", {})
-        front = sum(v for k, v in t.items() if k not in ("synth", "simplify", "optimize", "validate", "total"))
+        front = sum(v for k, v in t.items() if k not in ("synth", "simplify", "optimize", "contract", "validate", "total"))
         lines.append(
-            f"| {model} | ok | {r['nodes']} | {fmt(r.get('inversecsg_nodes'), 'd')} | {fmt(r.get('gt_nodes'), 'd')} "
+            f"| {model} | ok | {r['nodes']} | {fmt(r.get('nodes_before_contract'), 'd')} "
+            f"| {fmt(r.get('inversecsg_nodes'), 'd')} | {fmt(r.get('gt_nodes'), 'd')} "
             f"| {r.get('valid')} | {fmt(r.get('rel_volume_error'), '.3%')} | {fmt(r.get('hausdorff_rel'), '.3%')} "
             f"| {front:.1f} | {t.get('synth', 0):.1f} | {t.get('optimize', 0):.1f} | {t.get('total', 0):.1f} "
             f"| {r.get('optimal_segments')} / {r.get('parts')} | {r.get('fallback_segments')}"
@@ -110,6 +111,8 @@ def markdown_table(records: dict[str, dict]) -> str:
         paired = [r for r in done if r.get("inversecsg_nodes")]
         lines += ["", (
             f"{len(done)} models: mean nodes {sum(r['nodes'] for r in done) / len(done):.1f}"
+            + (f" ({sum(r['nodes_before_contract'] for r in done) / len(done):.1f} with one leaf per plane)"
+               if all("nodes_before_contract" in r for r in done) else "")
             + (f" (InverseCSG {sum(r['inversecsg_nodes'] for r in paired) / len(paired):.1f})" if paired else "")
             + f", above InverseCSG: {sum(r['nodes'] > r['inversecsg_nodes'] for r in paired)}"
             + f", valid: {sum(bool(r.get('valid')) for r in done)}"

@@ -6,8 +6,10 @@ meshed and treated as an input mesh) or a saved problem (``.json`` of kind
 for the boundary-sampled halfspaces of the tree (:mod:`csgsynth.bsh`; ``--bsh PATH``
 writes that as well as a tree), so mesh -> CSG -> BSH is one command. The tree goes
 through the optimization pipeline of Friedrich et al. with ``--minimizer`` (default
-``setcover-sat``; ``none`` skips it) before any output. Progress goes to stderr; a
-summary (nodes, primitives, validity, time per stage) to stdout. Every output path is
+``setcover-sat``; ``none`` skips it), and its planes are gathered into box and
+capped-cylinder leaves (``--plane-leaves`` keeps one leaf per plane) before any
+output. Progress goes to stderr; a summary (nodes, primitives, validity, time per
+stage) to stdout. Every output path is
 checked before any work, and written atomically (existing files only with ``--force``).
 Exit status 1 when a BSH was written that does not reproduce the tree on its grid.
 """
@@ -45,6 +47,9 @@ def register(subparsers) -> None:
     parser.add_argument("--minimizer", default="setcover-sat",
                         help="remaining-solid minimizer of the optimization pipeline run on the synthesized tree "
                              "(see `csgsynth backends`; default setcover-sat; none: skip the pipeline)")
+    parser.add_argument("--plane-leaves", action="store_true",
+                        help="keep one leaf per plane halfspace (default: planes are gathered into box and capped-"
+                             "cylinder leaves, as InverseCSG's cubes and cylinders; the solid is the same)")
     parser.add_argument("--bsh", default=None, metavar="PATH",
                         help="also write the BSH (boundary-sampled halfspaces) of the tree here (.json)")
     parser.add_argument("--bsh-resolution", type=int, default=64,
@@ -99,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
     result = synthesize(args.model, seed=args.seed, timeout=args.timeout, backend=args.backend, jobs=args.jobs,
                         attempt_time=args.attempt_time, minimizer=minimizer,
                         attempt_conflicts=args.attempt_conflicts or None,
-                        size_conflicts=(args.attempt_conflicts // 2) or None, volume_samples=args.volume_samples,
+                        size_conflicts=(args.attempt_conflicts // 2) or None, solid_leaves=not args.plane_leaves,
+                        volume_samples=args.volume_samples,
                         progress=progress)
     generation = None
     if bsh_target is not None:

@@ -56,6 +56,8 @@ class Result:
         opt = self.info.get("optimization") or {}
         if opt.get("nodes"):
             lines.append(f"optimization pipeline ({opt['minimizer']}): " + " -> ".join(map(str, opt["nodes"])) + " nodes")
+        if m.get("nodes_before_contract", m["nodes"]) != m["nodes"]:
+            lines.append(f"planes into box / cylinder leaves: {m['nodes_before_contract']} -> {m['nodes']} nodes")
         if "rel_volume_error" in m:
             lines.append(f"rel. volume error {m['rel_volume_error']:.4%}  hausdorff {m.get('hausdorff_rel', float('nan')):.4%}")
         if self.fallback_segments:

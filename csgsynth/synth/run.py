@@ -2,8 +2,9 @@
 
 Stages: the geometry front end (a mesh or SCAD model to a :class:`Problem`), divide
 and conquer with CEGIS per part (Algorithms 2-3, Algorithm 1 where a part fails or the
-time runs out), simplification, and validation on the CIT representatives and on
-seeded volume samples.
+time runs out), simplification, the optimization pipeline of Friedrich et al., plane
+halfspaces gathered into box and capped-cylinder leaves (:mod:`.contract`), and
+validation on the CIT representatives and on seeded volume samples.
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ def synthesize(
     minimizer: str | None = "setcover-sat",
     attempt_conflicts: int | None = 20_000,
     size_conflicts: int | None = 10_000,
+    solid_leaves: bool = True,
     volume_samples: int = 1_000_000,
     frontend_options=None,
     progress=None,
@@ -105,6 +107,10 @@ def synthesize(
         (:func:`~csgsynth.synth.pipeline.optimize_tree`) run on the simplified tree;
         its result is kept only when it is smaller and keeps every CIT's label.
         None (or ``"none"``) skips it.
+    solid_leaves : bool
+        Gather plane halfspaces into box and capped-cylinder leaves, as InverseCSG's
+        cubes and cylinders (:func:`~csgsynth.synth.contract.contract_solids`; the
+        tree is unchanged inside the sampled box). False keeps one leaf per plane.
     volume_samples : int
         Seeded uniform samples for validation against the mesh (0 to skip).
     frontend_options : FrontendOptions, optional
@@ -168,6 +174,12 @@ def synthesize(
         tree, optimization = optimize_result(tree, problem, minimizer, seed=seed, time_limit=budget)
     timing["optimize"] = time.perf_counter() - clock
     clock = time.perf_counter()
+    optimized_nodes = node_count(tree)
+    if solid_leaves:
+        report("contract", f"{optimized_nodes} nodes; planes into box and cylinder leaves")
+        tree = _contracted(tree, problem)
+    timing["contract"] = time.perf_counter() - clock
+    clock = time.perf_counter()
     cit_errors = int(np.sum(inside(tree, problem.points) != problem.labels))
     volume_errors, checked, mesh_errors = (0, 0, 0)
     if mesh is not None and volume_samples > 0:
@@ -181,6 +193,7 @@ def synthesize(
         "primitives": leaf_count(tree),
         "nodes_before_simplify": node_count(raw),
         "nodes_before_optimize": simplified_nodes,
+        "nodes_before_contract": optimized_nodes,
         "valid": cit_errors == 0 and volume_errors == 0,
         "cit_errors": cit_errors,
         "volume_samples": checked,
@@ -199,7 +212,7 @@ def synthesize(
             "options": {"seed": seed, "timeout": timeout, "backend": backend, "jobs": jobs,
                         "attempt_time": attempt_time, "size_time": size_time, "max_leaves": max_leaves,
                         "attempt_conflicts": attempt_conflicts, "size_conflicts": size_conflicts,
-                        "minimizer": minimizer},
+                        "minimizer": minimizer, "solid_leaves": solid_leaves},
             "optimization": optimization}
     return Result(tree, problem, metrics, info, tuple(records))
 
@@ -240,6 +253,16 @@ def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int =
         tree = candidate
         history.append(node_count(tree))
     return tree, {"minimizer": minimizer, "nodes": history, "seconds": time.perf_counter() - start}
+
+
+def _contracted(tree: Node, problem: Problem) -> Node:
+    """``tree`` with its planes gathered into solid leaves, if that keeps every CIT's label."""
+    from .contract import contract_solids
+
+    candidate = _bounded(contract_solids(tree, problem.bbox), problem)
+    if node_count(candidate) < node_count(tree) and np.array_equal(inside(candidate, problem.points), problem.labels):
+        return candidate
+    return tree
 
 
 def _bounded(tree: Node, problem: Problem) -> Node:

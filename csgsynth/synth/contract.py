@@ -1,0 +1,265 @@
+"""Plane halfspaces gathered into box and capped-cylinder leaves.
+
+A synthesized tree is written over halfspace literals, one leaf per plane; InverseCSG
+writes the same regions with solid leaves, a ``cube`` for up to six planes (its
+slabs and halfspaces are cubes whose far faces lie outside the model, at ±18.1 in its
+files) and a ``cylinder`` for a lateral surface and its caps. This pass does the
+same to our trees, so that their node counts mean the same thing:
+
+* in an intersection, a cylinder literal takes the planes perpendicular to its axis
+  as caps (a ``CappedCone``), and the remaining planes are grouped into boxes:
+  directions orthogonal to each other (within ``ORTHOGONAL_TOL``, the detector's
+  own regularization tolerance), at most three per box, one plane per side of a
+  direction;
+* in a union, the same applies to the complements (``h1 ∪ h2 = ¬(¬h1 ∩ ¬h2)``).
+
+A side no plane bounds is closed far outside the model (beyond ``bbox`` by
+``margin`` of its diagonal), so inside that region every new leaf is *exactly* the
+intersection of the planes it replaces: a box is built as the parallelepiped of
+those very planes, not a cuboid re-fitted to them. Planes with the same normal in one
+intersection are reduced to the tightest first (the others are implied). Nothing is
+changed where it would not save nodes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..csg.evaluate import node_count
+from ..csg.solids import Box, CappedCone
+from ..csg.surfaces import Cylinder, Plane
+from ..csg.tree import Complement, Difference, Intersection, Leaf, Node, Union, walk
+
+ORTHOGONAL_TOL = math.sin(math.radians(0.5))  # |cos| between directions one box may take
+PARALLEL_TOL = 1e-12  # 1 - |cos| below which two normals are one direction
+
+
+def contract_solids(tree: Node, bbox, *, margin: float = 0.1) -> Node:
+    """``tree`` with groups of plane halfspaces replaced by box / capped-cylinder leaves.
+
+    Parameters
+    ----------
+    tree : Node
+    bbox : (2, 3) float
+        The region where the tree must keep its value (the problem's sampled box).
+    margin : float
+        Far faces lie this fraction of the box diagonal outside ``bbox``.
+
+    Returns
+    -------
+    Node
+        Equal to ``tree`` at every point of ``bbox`` grown by ``margin`` (up to
+        floating-point rounding of the recomputed faces), and never more nodes.
+    """
+    box = np.asarray(bbox, float).reshape(2, 3)
+    grow = margin * float(np.linalg.norm(box[1] - box[0]))
+    corners = np.array([[box[i, 0], box[j, 1], box[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    region = _Region(corners, grow)
+    memo: dict[tuple[int, bool], Node] = {}
+    nnf = _nnf(tree, True, memo)
+    out: dict[int, Node] = {}
+    for node in walk(nnf):
+        kids = [out[id(c)] for c in node.children]
+        if isinstance(node, Intersection):
+            out[id(node)] = _contract(kids, region, union=False)
+        elif isinstance(node, Union):
+            out[id(node)] = _contract(kids, region, union=True)
+        else:
+            out[id(node)] = node
+    from .simplify import normalize
+
+    result = normalize(out[id(nnf)])
+    return result if node_count(result) < node_count(tree) else tree
+
+
+class _Region:
+    """Corners of the model box and the distance far faces keep outside it."""
+
+    def __init__(self, corners: np.ndarray, grow: float):
+        self.corners = corners
+        self.grow = grow
+
+    def far(self, direction: np.ndarray) -> tuple[float, float]:
+        """``(lo, hi)`` of ``direction . x`` just beyond the region on both sides."""
+        t = self.corners @ direction
+        return float(t.min() - self.grow), float(t.max() + self.grow)
+
+
+def _nnf(node: Node, positive: bool, memo: dict) -> Node:
+    """Negation normal form: unions and intersections of (complemented) leaves."""
+    key = (id(node), positive)
+    if key in memo:
+        return memo[key]
+    if isinstance(node, Leaf):
+        if positive:
+            result = node
+        elif isinstance(node.primitive, Plane):
+            result = Leaf(node.primitive.flipped())
+        else:
+            result = Complement(node)
+    elif isinstance(node, Complement):
+        result = _nnf(node.child, not positive, memo)
+    elif isinstance(node, Difference):
+        first, *rest = node.children
+        parts = [_nnf(first, True, memo)] + [_nnf(c, False, memo) for c in rest]
+        result = Intersection(*parts) if positive else Union(*(_nnf(first, False, memo), *(_nnf(c, True, memo) for c in rest)))
+    elif isinstance(node, (Union, Intersection)):
+        kind = type(node) if positive else (Intersection if isinstance(node, Union) else Union)
+        result = kind(*(_nnf(c, positive, memo) for c in node.children))
+    else:  # EMPTY / EVERYTHING and any other constant node
+        result = node if positive else Complement(node)
+    memo[key] = result
+    return result
+
+
+def _contract(kids: list[Node], region: _Region, *, union: bool) -> Node:
+    """One intersection (or, on complements, one union) with its planes gathered."""
+    kind = Union if union else Intersection
+    flat: list[Node] = []
+    for kid in kids:
+        flat.extend(kid.children if isinstance(kid, kind) else [kid])
+    planes: list[tuple[int, Plane]] = []
+    cylinders: list[tuple[int, Cylinder]] = []
+    for i, kid in enumerate(flat):
+        literal = _literal(kid, union)
+        if isinstance(literal, Plane):
+            planes.append((i, literal))
+        elif isinstance(literal, Cylinder):
+            cylinders.append((i, literal))
+    if len(planes) + len(cylinders) < 2 or not planes:
+        return kind(*flat) if len(flat) > 1 else flat[0]
+    replaced: dict[int, Node | None] = {i: None for i, _ in planes}  # None: dropped or absorbed
+    planes = _tightest(planes)
+    free = list(planes)
+    for i, cylinder in cylinders:
+        axis = np.asarray(cylinder.axis)
+        top = [(j, p) for j, p in free if np.dot(p.normal, axis) >= 1 - PARALLEL_TOL]
+        bottom = [(j, p) for j, p in free if np.dot(p.normal, axis) <= -1 + PARALLEL_TOL]
+        if not top and not bottom:
+            continue
+        caps = top[:1] + bottom[:1]
+        lo, hi = region.far(axis)
+        point = np.asarray(cylinder.point)
+        for _, p in caps:
+            if np.dot(p.normal, axis) > 0:
+                hi = p.offset / float(np.dot(p.normal, axis))
+            else:
+                lo = -p.offset / float(-np.dot(p.normal, axis))
+        if hi <= lo:
+            continue  # the caps leave nothing; the tree keeps them as they are
+        base = point + (lo - float(point @ axis)) * axis
+        solid = Leaf(CappedCone(tuple(base), tuple(axis), hi - lo, cylinder.radius, cylinder.radius))
+        replaced[i] = Complement(solid) if union else solid
+        used = {j for j, _ in caps}
+        free = [(j, p) for j, p in free if j not in used]
+    for group in _box_groups(free):
+        if len(group) < 2:
+            continue
+        box = _box(group, region)
+        if box is None:
+            continue  # the planes leave nothing (or a sheet): not a solid; left as they are
+        solid = Leaf(box)
+        replaced[group[0][0]] = Complement(solid) if union else solid
+        used = {j for j, _ in group}
+        free = [(j, p) for j, p in free if j not in used]
+    for j, _ in free:
+        replaced[j] = flat[j]
+    children = []
+    for i, kid in enumerate(flat):
+        if i not in replaced:
+            children.append(kid)
+        elif replaced[i] is not None:
+            children.append(replaced[i])
+    return kind(*children) if len(children) > 1 else children[0]
+
+
+def _literal(node: Node, union: bool):
+    """The plane or cylinder a child stands for in the intersection (complemented in a union)."""
+    if union:
+        if isinstance(node, Leaf) and isinstance(node.primitive, Plane):
+            return node.primitive.flipped()
+        if isinstance(node, Complement) and isinstance(node.child, Leaf) and isinstance(node.child.primitive, Cylinder):
+            return node.child.primitive
+        return None
+    if isinstance(node, Leaf) and isinstance(node.primitive, (Plane, Cylinder)):
+        return node.primitive
+    return None
+
+
+def _tightest(planes: list[tuple[int, Plane]]) -> list[tuple[int, Plane]]:
+    """Of planes with one normal, the smallest offset (the others are implied by it)."""
+    kept: list[tuple[int, Plane]] = []
+    for i, p in planes:
+        for k, (j, q) in enumerate(kept):
+            if np.dot(p.normal, q.normal) >= 1 - PARALLEL_TOL and np.allclose(p.normal, q.normal, rtol=0, atol=1e-12):
+                if p.offset < q.offset:
+                    kept[k] = (i, p)
+                break
+        else:
+            kept.append((i, p))
+    return kept
+
+
+def _box_groups(planes: list[tuple[int, Plane]]) -> list[list[tuple[int, Plane]]]:
+    """Planes grouped into boxes: directions pairwise orthogonal, two sides each, three at most."""
+    directions: list[tuple[np.ndarray, list[tuple[int, Plane]]]] = []
+    for i, p in planes:
+        n = np.asarray(p.normal)
+        for d, members in directions:
+            if abs(float(n @ d)) >= 1 - PARALLEL_TOL and len(members) < 2 and np.sign(n @ d) != np.sign(np.asarray(members[0][1].normal) @ d):
+                members.append((i, p))
+                break
+        else:
+            directions.append((n, [(i, p)]))
+    directions.sort(key=lambda item: -len(item[1]))
+    groups: list[list[tuple[np.ndarray, list]]] = []
+    for d, members in directions:
+        for group in groups:
+            if len(group) < 3 and all(abs(float(d @ e)) <= ORTHOGONAL_TOL for e, _ in group):
+                group.append((d, members))
+                break
+        else:
+            groups.append([(d, members)])
+    return [[m for _, members in group for m in members] for group in groups]
+
+
+def _box(group: list[tuple[int, Plane]], region: _Region) -> Box | None:
+    """The parallelepiped whose faces are exactly ``group``'s planes, far faces elsewhere.
+
+    None when two opposite planes leave no volume between them.
+    """
+    rows: list[np.ndarray] = []
+    bounds: list[list[float]] = []
+    for _, p in group:
+        n = np.asarray(p.normal)
+        for k, d in enumerate(rows):
+            if abs(float(n @ d)) >= 1 - PARALLEL_TOL:
+                side = float(np.sign(n @ d))
+                bounds[k][0 if side < 0 else 1] = side * p.offset
+                break
+        else:
+            lo, hi = region.far(n)
+            rows.append(n)
+            bounds.append([lo, p.offset])
+    while len(rows) < 3:  # complete the frame with directions orthogonal to the ones given
+        if len(rows) == 1:
+            helper = np.eye(3)[int(np.argmin(np.abs(rows[0])))]
+            extra = np.cross(rows[0], helper)
+        else:
+            extra = np.cross(rows[0], rows[1])
+        extra /= np.linalg.norm(extra)
+        rows.append(extra)
+        bounds.append(list(region.far(extra)))
+    normals = np.array(rows)
+    lo, hi = np.array(bounds).T
+    if np.any(hi - lo <= 1e-9 * region.grow):
+        return None
+    inverse = np.linalg.inv(normals)
+    center = inverse @ ((lo + hi) / 2.0)
+    axes = (inverse * ((hi - lo) / 2.0)).T  # row i: half-extent i times column i of inv(N)
+    return Box(tuple(center), tuple(map(tuple, axes)))
+
+
+__all__ = ["contract_solids", "ORTHOGONAL_TOL"]
