@@ -154,3 +154,31 @@ def test_dnf_cost_is_node_count():
         if len(cubes) == 0:
             continue
         assert node_count(dnf_tree(cubes, atoms)) == dnf_nodes(cube_weights(cubes, table))
+
+
+def test_espresso_is_stopped_at_its_time_limit_and_stays_valid():
+    """pyeda's Espresso runs in C; under a limit it runs in a child that is killed,
+    and the answer is then the (valid) on-set; with time to spare it is Espresso's own."""
+    if "espresso" not in available_minimizers():
+        pytest.skip("pyeda is not installed")
+    import time as _time
+
+    from csgsynth.synth.minimizers import espresso as module
+
+    rng = np.random.default_rng(4)
+    on = rng.integers(0, 2, (40, 12)).astype(bool)
+    off = rng.integers(0, 2, (60, 12)).astype(bool)
+    off = off[~(off[:, None, :] == on[None, :, :]).all(axis=2).any(axis=1)]
+    assert np.array_equal(module.espresso_cubes_within(on, off, 30.0), module.espresso_cubes(on, off))
+    start = _time.monotonic()
+    assert module.espresso_cubes_within(on, off, 0.0) is None
+    assert _time.monotonic() - start < 5.0
+    problem = _problem_for_espresso()
+    result = get_minimizer("espresso").minimize(problem, seed=0, time_limit=1e-6)
+    assert result.timed_out and is_valid(result.tree, problem)
+
+
+def _problem_for_espresso():
+    rng = np.random.default_rng(12)
+    boxes = [Leaf(Box.from_bounds(c, c + rng.uniform(0.5, 2.0, 3))) for c in rng.uniform(-3, 3, (5, 3))]
+    return sample_tree(Union(Difference(boxes[0], boxes[1]), Intersection(boxes[2], boxes[3]), boxes[4]), samples=3000, seed=2)

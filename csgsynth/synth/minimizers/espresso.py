@@ -4,11 +4,15 @@ pyeda 0.29 installs and imports on Python 3.11 here, so its bundled Espresso is 
 directly: the positive minterms are the F-cover, the negative minterms the R-cover
 and Espresso treats every other sign vector as a don't-care (pyeda's ``espresso_tts``
 would need the full truth table instead). Espresso minimizes the number of terms,
-then literals; it is a heuristic, has no time limit (it runs in C) and ignores the
-node weights of complemented solids.
+then literals; it is a heuristic and ignores the node weights of complemented solids.
+It runs in C and cannot be interrupted, so under a ``time_limit`` it runs in a forked
+child process that is killed when the limit strikes; the result is then the on-set
+itself (one term per positive minterm: valid, not minimized) and says it timed out.
 """
 
 from __future__ import annotations
+
+import multiprocessing
 
 import numpy as np
 
@@ -37,9 +41,35 @@ def espresso_cubes(on: np.ndarray, off: np.ndarray) -> np.ndarray:
     return np.array(cubes, dtype=np.int8).reshape(len(cubes), a)
 
 
+def _child(connection, on: np.ndarray, off: np.ndarray) -> None:
+    connection.send(espresso_cubes(on, off))
+    connection.close()
+
+
+def espresso_cubes_within(on: np.ndarray, off: np.ndarray, seconds: float) -> np.ndarray | None:
+    """:func:`espresso_cubes` in a child process; None if it takes longer than ``seconds``."""
+    context = multiprocessing.get_context("fork")
+    receiver, sender = context.Pipe(duplex=False)
+    child = context.Process(target=_child, args=(sender, on, off), daemon=True)
+    child.start()
+    sender.close()
+    try:
+        if receiver.poll(max(seconds, 0.0)):
+            try:
+                return receiver.recv()
+            except EOFError:  # the child died without an answer
+                return None
+        return None
+    finally:
+        receiver.close()
+        if child.is_alive():
+            child.kill()
+        child.join()
+
+
 class Espresso:
     name = "espresso"
-    capabilities = Capabilities(exact=False, time_limit=False, weights=False, requires=("pyeda.boolalg.espresso",))
+    capabilities = Capabilities(exact=False, time_limit=True, weights=False, requires=("pyeda.boolalg.espresso",))
 
     def minimize(self, problem: Problem, *, seed: int = 0, time_limit: float | None = None):
         deadline = Deadline(time_limit)
@@ -47,9 +77,16 @@ class Espresso:
         trivial = trivial_tree(table)
         if trivial is not None:
             return make_result(trivial, optimal=True, timed_out=False, timing={"total": deadline.elapsed()})
-        cubes = espresso_cubes(table.on, table.off)
+        timed_out = False
+        if time_limit is None:
+            cubes = espresso_cubes(table.on, table.off)
+        else:
+            cubes = espresso_cubes_within(table.on, table.off, deadline.remaining())
+            if cubes is None:  # killed at the limit: the on-set is the valid cover at hand
+                timed_out = True
+                cubes = np.asarray(table.on, np.int8)
         fallback = False
-        if not is_implicant(cubes, table).all() or len(cubes) == 0:
+        if not timed_out and (not is_implicant(cubes, table).all() or len(cubes) == 0):
             # Never seen; keep the contract (a valid tree) if Espresso ever returns a bad cover.
             chart = prime_chart(table, max_cubes=0)
             cubes = chart.primes[greedy_cover(chart.cover, chart.weights)]
@@ -57,7 +94,7 @@ class Espresso:
         return make_result(
             dnf_tree(cubes, table.atoms),
             optimal=False,
-            timed_out=False,
+            timed_out=timed_out,
             timing={"total": deadline.elapsed()},
             terms=int(len(cubes)),
             cover_cost=dnf_nodes(cube_weights(cubes, table)),
