@@ -18,7 +18,7 @@ from csgsynth.csg.scad_eval import evaluate_program
 from csgsynth.csg.scad_parser import parse_program
 from csgsynth.csg.solids import Ball, Box, CappedCone, Polytope, Ring
 from csgsynth.csg.surfaces import Cone, Cylinder, Plane, Sphere, Torus, evaluate_surfaces
-from csgsynth.csg.tree import EMPTY, EVERYTHING, Complement, Difference, Intersection, Leaf, Union
+from csgsynth.csg.tree import EMPTY, EVERYTHING, Complement, Difference, Intersection, Leaf, Union, walk
 from csgsynth.errors import InputError, ScadError, UnsupportedError
 
 
@@ -496,3 +496,25 @@ def test_every_solid_kind_reads_back_as_the_same_kind_with_the_same_parameters(s
             np.testing.assert_allclose(np.abs(np.dot(theirs[key], value)), 1.0, atol=1e-12)
         else:
             np.testing.assert_allclose(theirs[key], value, atol=1e-9)
+
+
+def test_shared_dimensions_become_meta_parameters_and_read_back_exactly():
+    """InverseCSG 7.2: solids that share a radius / height / side share one name."""
+    from csgsynth.csg.scad_writer import meta_parameters
+
+    a = Leaf(CappedCone((0, 0, 0), (0, 0, 1), 2.5, 0.75, 0.75, 24))
+    b = Leaf(CappedCone((3, 0, 0), (1, 0, 0), 2.5, 0.75, 0.75, 24))
+    c = Leaf(CappedCone((0, 3, 0), (0, 0, 1), 1.25, 0.75, 0.75, 24))
+    cube = Leaf(Box.cube([2.5, 1, 1]))
+    tree = Union(Difference(cube, a), b, c)
+    names = meta_parameters(tree)
+    assert names == {("height", "2.5"): "height_1", ("radius", "0.75"): "radius_1"}
+    text = write_scad(tree)
+    assert "height_1 = 2.5;" in text and "radius_1 = 0.75;" in text
+    assert text.count("r = radius_1") == 3 and text.count("h = height_1") == 2
+    assert "cube([2.5, 1, 1]" in text  # a side is not a height: kinds are not mixed
+    assert parse_scad(text) == tree
+    assert "radius_1" not in write_scad(tree, symmetry=False)
+    edited = parse_scad(text.replace("radius_1 = 0.75;", "radius_1 = 0.5;"))
+    radii = {n.primitive.r1 for n in walk(edited) if isinstance(n, Leaf) and isinstance(n.primitive, CappedCone)}
+    assert radii == {0.5}

@@ -17,6 +17,10 @@ What is written
   ``csgsynth_empty()``/``csgsynth_everything()``. A prelude defines these modules in
   plain OpenSCAD, sized by ``csgsynth_extent`` (the radius of a ball about the origin
   that holds ``bound``), so that OpenSCAD renders the same solid inside ``bound``.
+* Symmetry meta-parameters (InverseCSG 7.2): a dimension that several solids share
+  exactly (a radius, a height, a cube side) is written once as a named variable,
+  ``radius_1 = 0.42;``, and used by name, so that editing it edits them all; only
+  equal values are named, so the tree read back is the same.
 * ``union``/``intersection``/``difference`` as themselves, n-ary, never re-associated,
   so ``node_count`` is unchanged on reading back. Shared subtrees are written out at
   every use.
@@ -157,29 +161,83 @@ def _resolution(fragments: int | None, radius: float) -> str:
     return f"$fa = {number(360.0 / (k - 0.5))}, $fs = {number(radius * 1e-3)}"
 
 
-def _solid(solid: Solid) -> str:
+def _cube_frame(solid: Box):
+    """``(side lengths, Euler angles)`` of a cuboid with a proper rotation, else ``(lengths, None)``."""
+    axes = np.asarray(solid.axes)
+    lengths = np.linalg.norm(axes, axis=1)
+    rotation = (axes / lengths[:, None]).T
+    angles = None
+    if solid.is_cuboid(1e-12) and np.linalg.det(rotation) > 0:
+        angles = _euler_xyz(rotation)
+    return 2.0 * lengths, angles
+
+
+def _dimensions(solid: Solid) -> list[tuple[str, float]]:
+    """The ``(kind, value)`` dimensions a solid's statement writes (meta-parameter candidates)."""
     if isinstance(solid, Box):
-        axes = np.asarray(solid.axes)
-        lengths = np.linalg.norm(axes, axis=1)
-        rotation = (axes / lengths[:, None]).T
-        angles = None
-        if solid.is_cuboid(1e-12) and np.linalg.det(rotation) > 0:
-            angles = _euler_xyz(rotation)
+        sides, angles = _cube_frame(solid)
+        return [] if angles is None else [("side", float(v)) for v in sides]
+    if isinstance(solid, CappedCone):
+        radii = [solid.r1] if solid.r1 == solid.r2 else [solid.r1, solid.r2]
+        return [("height", solid.height)] + [("radius", r) for r in radii]
+    if isinstance(solid, Ball):
+        return [("radius", solid.radius)]
+    if isinstance(solid, Ring):
+        return [("major", solid.major_radius), ("minor", solid.minor_radius)]
+    return []
+
+
+def meta_parameters(tree: Node) -> dict[tuple[str, str], str]:
+    """Names for the dimensions several solids of ``tree`` share: ``{(kind, text): name}``.
+
+    Values are compared as written (shortest round-trip text), so only exactly equal
+    dimensions share a name; every written occurrence counts (a solid used twice is
+    written twice); names are numbered per kind in order of first use.
+    """
+    counts: dict[tuple[str, str], int] = {}
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        stack.extend(reversed(node.children))
+        if isinstance(node, Leaf) and isinstance(node.primitive, Solid):
+            for key in dict.fromkeys((kind, number(value)) for kind, value in _dimensions(node.primitive)):
+                counts[key] = counts.get(key, 0) + 1  # once per solid: a cube's equal sides are not shared
+    names: dict[tuple[str, str], str] = {}
+    per_kind: dict[str, int] = {}
+    for (kind, text), count in counts.items():
+        if count > 1 and text != "0":
+            per_kind[kind] = per_kind.get(kind, 0) + 1
+            names[(kind, text)] = f"{kind}_{per_kind[kind]}"
+    return names
+
+
+def _solid(solid: Solid, names: dict[tuple[str, str], str] | None = None) -> str:
+    names = names or {}
+
+    def dim(kind: str, value: float) -> str:
+        text = number(value)
+        return names.get((kind, text), text)
+
+    if isinstance(solid, Box):
+        sides, angles = _cube_frame(solid)
         if angles is not None:
-            return _placed(f"cube({vector(2.0 * lengths)}, center = true);", solid.center, angles)
-        m = np.column_stack([axes.T, solid.center])
+            size = "[" + ", ".join(dim("side", v) for v in sides) + "]"
+            return _placed(f"cube({size}, center = true);", solid.center, angles)
+        m = np.column_stack([np.asarray(solid.axes).T, solid.center])
         return f"multmatrix({matrix_rows(m)}) cube(2, center = true);"
     if isinstance(solid, CappedCone):
-        radii = f"r = {number(solid.r1)}" if solid.r1 == solid.r2 else f"r1 = {number(solid.r1)}, r2 = {number(solid.r2)}"
+        radii = (f"r = {dim('radius', solid.r1)}" if solid.r1 == solid.r2
+                 else f"r1 = {dim('radius', solid.r1)}, r2 = {dim('radius', solid.r2)}")
         res = _resolution(solid.fragments, max(solid.r1, solid.r2))
-        return _placed(f"cylinder(h = {number(solid.height)}, {radii}, {res});", solid.base, _axis_angles(solid.axis))
+        return _placed(f"cylinder(h = {dim('height', solid.height)}, {radii}, {res});", solid.base, _axis_angles(solid.axis))
     if isinstance(solid, Ball):
-        return _placed(f"sphere(r = {number(solid.radius)}, {_resolution(solid.fragments, solid.radius)});", solid.center)
+        return _placed(f"sphere(r = {dim('radius', solid.radius)}, {_resolution(solid.fragments, solid.radius)});",
+                       solid.center)
     if isinstance(solid, Ring):
         sweep = DEFAULT_WRITE_FN if solid.fragments is None else solid.fragments
         tube = DEFAULT_WRITE_FN if solid.minor_fragments is None else solid.minor_fragments
-        shape = (f"rotate_extrude($fn = {sweep}) translate([{number(solid.major_radius)}, 0]) "
-                 f"circle(r = {number(solid.minor_radius)}, $fn = {tube});")
+        shape = (f"rotate_extrude($fn = {sweep}) translate([{dim('major', solid.major_radius)}, 0]) "
+                 f"circle(r = {dim('minor', solid.minor_radius)}, $fn = {tube});")
         return _placed(shape, solid.center, _axis_angles(solid.axis))
     if isinstance(solid, Polytope):
         from scipy.spatial import ConvexHull
@@ -214,9 +272,10 @@ def _surface(surface: Surface) -> tuple[str, str]:
 
 
 class _Writer:
-    def __init__(self):
+    def __init__(self, names: dict[tuple[str, str], str] | None = None):
         self.used: set[str] = set()
         self.lines: list[str] = []
+        self.names = names or {}
 
     def node(self, node: Node, depth: int) -> None:
         pad = INDENT * depth
@@ -229,7 +288,7 @@ class _Writer:
             else:
                 if isinstance(prim, Polytope):
                     self.used.add("csgsynth_polytope")
-                self.lines.append(pad + _solid(prim))
+                self.lines.append(pad + _solid(prim, self.names))
             return
         if node is EMPTY or node is EVERYTHING:
             name = "csgsynth_empty" if node is EMPTY else "csgsynth_everything"
@@ -287,7 +346,7 @@ def _anchor_box(tree: Node) -> np.ndarray:
     return np.array([pts.min(axis=0), pts.max(axis=0)])
 
 
-def write_scad(tree: Node, *, bound=None) -> str:
+def write_scad(tree: Node, *, bound=None, symmetry: bool = True) -> str:
     """OpenSCAD source for ``tree`` that :func:`csgsynth.csg.scad.parse_scad` reads back.
 
     Parameters
@@ -297,6 +356,8 @@ def write_scad(tree: Node, *, bound=None) -> str:
         ``[min, max]`` of the region in which OpenSCAD must render the same solid
         (halfspaces and complements are clipped to a ball holding it). Default: the
         tree's bounds, or a box around its leaves' anchor points if it is unbounded.
+    symmetry : bool
+        Name the dimensions several solids share (:func:`meta_parameters`).
 
     Returns
     -------
@@ -311,9 +372,13 @@ def write_scad(tree: Node, *, bound=None) -> str:
             f"the tree is {levels} levels deep; SCAD output is limited to {MAX_SCAD_DEPTH} levels "
             "(the reader's nesting limit): write it as JSON instead"
         )
-    writer = _Writer()
+    names = meta_parameters(tree) if symmetry else {}
+    writer = _Writer(names)
     writer.node(tree, 0)
     head = [f"// CSG tree written by csgsynth ({node_count(tree)} nodes)."]
+    if names:
+        head.append("// Dimensions shared by several solids (symmetry meta-parameters): edit one to edit them all.")
+        head += [f"{name} = {text};" for (_, text), name in names.items()]
     if writer.used:
         head += [
             "// The csgsynth_* modules are read back by csgsynth as exact halfspaces and operators;",
@@ -328,4 +393,4 @@ def write_scad(tree: Node, *, bound=None) -> str:
     return "\n".join(head + writer.lines) + "\n"
 
 
-__all__ = ["write_scad", "number", "DEFAULT_WRITE_FN", "MAX_SCAD_DEPTH"]
+__all__ = ["write_scad", "meta_parameters", "number", "DEFAULT_WRITE_FN", "MAX_SCAD_DEPTH"]
