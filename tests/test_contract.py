@@ -80,6 +80,18 @@ def test_oblique_planes_are_not_one_box():
                for n in walk(out) if isinstance(n, Leaf))
 
 
+def test_two_boxes_of_one_frame_become_one():
+    """A candidate box and planes (or another box) of its frame intersect to one box."""
+    frame = _frame(0.7)
+    a = Leaf(Box(tuple(frame @ np.array([0.2, 0.0, 0.0])), tuple(map(tuple, (frame * [1.0, 0.6, 0.8]).T))))
+    b = Leaf(Box(tuple(frame @ np.array([0.5, 0.3, 0.0])), tuple(map(tuple, (frame * [1.0, 0.6, 2.0]).T))))
+    cut = Leaf(Plane(tuple(frame[:, 2]), 0.3))
+    tree = Union(Intersection(a, b, cut), Leaf(Sphere((3, 3, 3), 0.5)))
+    out = contract_solids(tree, BBOX)
+    assert node_count(out) == 3  # one box | ball
+    _same(tree, out)
+
+
 def test_redundant_parallel_plane_is_dropped():
     tight, loose = Leaf(Plane((1, 0, 0), 0.2)), Leaf(Plane((1, 0, 0), 0.9))
     tree = Intersection(tight, loose, Leaf(Plane((-1, 0, 0), 0.4)), Leaf(Sphere((0, 0, 0), 1.5)))
@@ -92,7 +104,7 @@ def test_redundant_parallel_plane_is_dropped():
 
 
 def _random_literal(draw, frame):
-    kind = draw(st.sampled_from(["plane", "plane", "plane", "cylinder", "sphere"]))
+    kind = draw(st.sampled_from(["plane", "plane", "plane", "cylinder", "sphere", "box", "capped"]))
     if kind == "plane":
         axis = draw(st.integers(0, 2))
         sign = draw(st.sampled_from([1.0, -1.0]))
@@ -101,6 +113,14 @@ def _random_literal(draw, frame):
     elif kind == "cylinder":
         axis = frame[:, draw(st.integers(0, 2))]
         leaf = Leaf(Cylinder(tuple(draw(st.floats(-0.5, 0.5)) * frame[:, 0]), tuple(axis), draw(st.floats(0.3, 1.5))))
+    elif kind == "box":
+        lo = np.array([draw(st.floats(-1.5, 0.5)) for _ in range(3)])
+        half = np.array([draw(st.floats(0.1, 1.0)) for _ in range(3)])
+        leaf = Leaf(Box(tuple(frame @ (lo + half)), tuple(map(tuple, (frame * half).T))))
+    elif kind == "capped":
+        axis = frame[:, draw(st.integers(0, 2))]
+        leaf = Leaf(CappedCone(tuple(draw(st.floats(-1.5, 0.5)) * axis), tuple(axis), draw(st.floats(0.2, 2.0)),
+                               0.8, 0.8))
     else:
         leaf = Leaf(Sphere((draw(st.floats(-1, 1)), 0.0, 0.0), draw(st.floats(0.3, 1.8))))
     return Complement(leaf) if draw(st.booleans()) else leaf

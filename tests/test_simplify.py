@@ -7,7 +7,7 @@ from csgsynth.csg.evaluate import inside, node_count
 from csgsynth.csg.solids import Ball, Box, CappedCone
 from csgsynth.csg.surfaces import Plane
 from csgsynth.csg.tree import Complement, Difference, Intersection, Leaf, Union
-from csgsynth.synth.simplify import merge_similar, normalize, prune, recognize_solids, simplify
+from csgsynth.synth.simplify import factor, merge_similar, normalize, prune, recognize_solids, simplify
 from strategies import trees
 
 POINTS = np.random.default_rng(11).uniform(-6, 6, (1500, 3))
@@ -71,3 +71,43 @@ def test_merge_similar_joins_near_equal_primitives():
     b = Leaf(Ball((0, 0, 1e-9), 1.0))
     out = merge_similar(Union(a, b) - Leaf(Ball((0, 0, 0), 0.5)))
     assert node_count(normalize(out)) == 3
+
+
+_POOL = [Leaf(Box.from_bounds((-3, -3, -3), (1, 2, 3))), Leaf(Ball((1, 0, 0), 2.5)), Leaf(Plane((0, 0, 1), 0.5)),
+         Leaf(CappedCone((0, 0, -4), (0, 0, 1), 8, 1.5, 1.5)), Leaf(Plane((1, 1, 0), 1.0)), Leaf(Ball((-2, 1, 1), 1.5))]
+
+
+@st.composite
+def _shared_dnf(draw):
+    """Unions of intersections (or intersections of unions) over a few shared leaves."""
+    def literal():
+        leaf = _POOL[draw(st.integers(0, len(_POOL) - 1))]
+        return Complement(leaf) if draw(st.booleans()) else leaf
+
+    outer, inner = draw(st.sampled_from([(Union, Intersection), (Intersection, Union), (Union, Difference)]))
+    terms = []
+    for _ in range(draw(st.integers(2, 6))):
+        factors = [literal() for _ in range(draw(st.integers(1, 3)))]
+        terms.append(factors[0] if len(factors) == 1 else inner(*factors))
+    return outer(*terms)
+
+
+@settings(max_examples=200, deadline=None)
+@given(_shared_dnf())
+def test_factor_is_a_set_identity_and_never_grows(tree):
+    out = factor(tree)
+    assert node_count(out) <= node_count(tree)
+    assert np.array_equal(inside(out, POINTS), inside(tree, POINTS))
+
+
+def test_factor_takes_the_common_child_out():
+    a, b, c, d = _POOL[0], _POOL[1], _POOL[2], _POOL[5]
+    tree = Union(Intersection(a, b), Intersection(a, c), d)  # 3 + 3 + 1 + 2 = 9 nodes
+    out = factor(tree)
+    assert node_count(out) == 7  # (a ∩ (b ∪ c)) ∪ d
+    assert np.array_equal(inside(out, POINTS), inside(tree, POINTS))
+    dual = Intersection(Union(a, b), Union(a, c))
+    assert node_count(factor(dual)) == 5  # a ∪ (b ∩ c)
+    cut = Union(Difference(a, d), Difference(b, d))  # (a ∪ b) - d
+    assert node_count(factor(cut)) == 5
+    assert np.array_equal(inside(factor(cut), POINTS), inside(cut, POINTS))

@@ -13,6 +13,9 @@ same to our trees, so that their node counts mean the same thing:
   direction;
 * in a union, the same applies to the complements (``h1 ∪ h2 = ¬(¬h1 ∩ ¬h2)``).
 
+Common children are then factored out of unions of intersections (and dually,
+:func:`~csgsynth.synth.simplify.factor`), and the planes gathered again.
+
 A side no plane bounds is closed far outside the model (beyond ``bbox`` by
 ``margin`` of its diagonal), so inside that region every new leaf is *exactly* the
 intersection of the planes it replaces: a box is built as the parallelepiped of
@@ -57,8 +60,23 @@ def contract_solids(tree: Node, bbox, *, margin: float = 0.1) -> Node:
     grow = margin * float(np.linalg.norm(box[1] - box[0]))
     corners = np.array([[box[i, 0], box[j, 1], box[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
     region = _Region(corners, grow)
-    memo: dict[tuple[int, bool], Node] = {}
-    nnf = _nnf(tree, True, memo)
+    from .simplify import factor
+
+    best = tree
+    current = tree
+    for _ in range(2):  # factoring can make planes of one frame siblings: gather again
+        current = factor(_gather_tree(current, region))
+        if node_count(current) >= node_count(best):
+            break
+        best = current
+    return best
+
+
+def _gather_tree(tree: Node, region: "_Region") -> Node:
+    """One bottom-up gathering pass over the negation normal form, normalized."""
+    from .simplify import normalize
+
+    nnf = _nnf(tree, True, {})
     out: dict[int, Node] = {}
     for node in walk(nnf):
         kids = [out[id(c)] for c in node.children]
@@ -68,10 +86,7 @@ def contract_solids(tree: Node, bbox, *, margin: float = 0.1) -> Node:
             out[id(node)] = _contract(kids, region, union=True)
         else:
             out[id(node)] = node
-    from .simplify import normalize
-
-    result = normalize(out[id(nnf)])
-    return result if node_count(result) < node_count(tree) else tree
+    return normalize(out[id(nnf)])
 
 
 class _Region:
@@ -115,76 +130,138 @@ def _nnf(node: Node, positive: bool, memo: dict) -> Node:
 
 
 def _contract(kids: list[Node], region: _Region, *, union: bool) -> Node:
-    """One intersection (or, on complements, one union) with its planes gathered."""
+    """One intersection (or, on complements, one union) with its planes gathered.
+
+    Box and capped-cylinder leaves already there are taken apart into their surfaces
+    too, so that one box can take the planes (or the other box) of its frame; that
+    version is kept only when it has fewer nodes.
+    """
     kind = Union if union else Intersection
     flat: list[Node] = []
     for kid in kids:
         flat.extend(kid.children if isinstance(kid, kind) else [kid])
+    best = None
+    for open_solids in (False, True):
+        candidate = _gathered(flat, region, union=union, open_solids=open_solids)
+        if best is None or node_count(candidate) < node_count(best):
+            best = candidate
+    return best
+
+
+def _gathered(flat: list[Node], region: _Region, *, union: bool, open_solids: bool) -> Node:
+    kind = Union if union else Intersection
     planes: list[tuple[int, Plane]] = []
     cylinders: list[tuple[int, Cylinder]] = []
-    for i, kid in enumerate(flat):
-        literal = _literal(kid, union)
-        if isinstance(literal, Plane):
-            planes.append((i, literal))
-        elif isinstance(literal, Cylinder):
-            cylinders.append((i, literal))
+    kept: list[Node] = []
+    for kid in flat:
+        surfaces = _literals(kid, union, open_solids)
+        if surfaces is None:
+            kept.append(kid)
+            continue
+        for surface in surfaces:
+            target = planes if isinstance(surface, Plane) else cylinders
+            target.append((len(planes) + len(cylinders), surface))
     if len(planes) + len(cylinders) < 2 or not planes:
         return kind(*flat) if len(flat) > 1 else flat[0]
-    replaced: dict[int, Node | None] = {i: None for i, _ in planes}  # None: dropped or absorbed
-    planes = _tightest(planes)
-    free = list(planes)
+    capped, groups, singles = _gather(planes, cylinders)
+    solids, free = [], list(singles)
+    open_cylinders = {i for i, _ in cylinders}
+    for i, cylinder, caps in capped:
+        solid = _capped(cylinder, caps, region)
+        if solid is None:  # the caps leave nothing; the tree keeps them as they are
+            free += caps
+            continue
+        solids.append(solid)
+        open_cylinders.discard(i)
+    for group in groups:
+        box = _box(group, region)
+        if box is None:  # the planes leave nothing (or a sheet): not a solid; left as they are
+            free += group
+            continue
+        solids.append(box)
+    children = list(kept)
+    children += [Complement(Leaf(x)) if union else Leaf(x) for x in solids]
+    children += [_written(p, union) for _, p in sorted(free, key=lambda item: item[0])]
+    children += [_written(c, union) for i, c in cylinders if i in open_cylinders]
+    return kind(*children) if len(children) > 1 else children[0]
+
+
+def _written(surface, union: bool) -> Node:
+    """The child for one ungathered surface (its complement's complement in a union)."""
+    if isinstance(surface, Plane):
+        return Leaf(surface.flipped() if union else surface)
+    return Complement(Leaf(surface)) if union else Leaf(surface)
+
+
+def _gather(planes: list[tuple[int, Plane]], cylinders: list[tuple[int, Cylinder]]):
+    """Which planes go where, by direction only: ``(capped, groups, singles)``.
+
+    ``capped``: ``(i, cylinder, caps)`` for each cylinder that takes one or two caps
+    (planes along its axis); ``groups``: lists of two or more planes for one box;
+    ``singles``: the planes left as they are. Planes implied by a tighter one with
+    the same normal are in none of them.
+    """
+    free = _tightest(planes)
+    capped = []
     for i, cylinder in cylinders:
         axis = np.asarray(cylinder.axis)
         top = [(j, p) for j, p in free if np.dot(p.normal, axis) >= 1 - PARALLEL_TOL]
         bottom = [(j, p) for j, p in free if np.dot(p.normal, axis) <= -1 + PARALLEL_TOL]
-        if not top and not bottom:
-            continue
         caps = top[:1] + bottom[:1]
-        lo, hi = region.far(axis)
-        point = np.asarray(cylinder.point)
-        for _, p in caps:
-            if np.dot(p.normal, axis) > 0:
-                hi = p.offset / float(np.dot(p.normal, axis))
-            else:
-                lo = -p.offset / float(-np.dot(p.normal, axis))
-        if hi <= lo:
-            continue  # the caps leave nothing; the tree keeps them as they are
-        base = point + (lo - float(point @ axis)) * axis
-        solid = Leaf(CappedCone(tuple(base), tuple(axis), hi - lo, cylinder.radius, cylinder.radius))
-        replaced[i] = Complement(solid) if union else solid
-        used = {j for j, _ in caps}
-        free = [(j, p) for j, p in free if j not in used]
-    for group in _box_groups(free):
-        if len(group) < 2:
-            continue
-        box = _box(group, region)
-        if box is None:
-            continue  # the planes leave nothing (or a sheet): not a solid; left as they are
-        solid = Leaf(box)
-        replaced[group[0][0]] = Complement(solid) if union else solid
-        used = {j for j, _ in group}
-        free = [(j, p) for j, p in free if j not in used]
-    for j, _ in free:
-        replaced[j] = flat[j]
-    children = []
-    for i, kid in enumerate(flat):
-        if i not in replaced:
-            children.append(kid)
-        elif replaced[i] is not None:
-            children.append(replaced[i])
-    return kind(*children) if len(children) > 1 else children[0]
+        if caps:
+            capped.append((i, cylinder, caps))
+            used = {j for j, _ in caps}
+            free = [(j, p) for j, p in free if j not in used]
+    groups = [g for g in _box_groups(free) if len(g) > 1]
+    grouped = {j for g in groups for j, _ in g}
+    return capped, groups, [(j, p) for j, p in free if j not in grouped]
 
 
-def _literal(node: Node, union: bool):
-    """The plane or cylinder a child stands for in the intersection (complemented in a union)."""
+def gathered_leaves(planes, cylinders) -> int:
+    """Leaves of an intersection of these planes and (inside) cylinders after gathering."""
+    capped, groups, singles = _gather(list(enumerate(planes)), list(enumerate(cylinders, len(planes))))
+    return len(cylinders) + len(groups) + len(singles)
+
+
+def _capped(cylinder: Cylinder, caps: list[tuple[int, Plane]], region: _Region) -> CappedCone | None:
+    """The capped cylinder of a lateral surface and its caps (far caps elsewhere); None if empty."""
+    axis = np.asarray(cylinder.axis)
+    lo, hi = region.far(axis)
+    for _, p in caps:
+        along = float(np.dot(p.normal, axis))
+        if along > 0:
+            hi = p.offset / along
+        else:
+            lo = p.offset / along
+    if hi <= lo:
+        return None
+    point = np.asarray(cylinder.point)
+    base = point + (lo - float(point @ axis)) * axis
+    return CappedCone(tuple(base), tuple(axis), hi - lo, cylinder.radius, cylinder.radius)
+
+
+def _literals(node: Node, union: bool, open_solids: bool):
+    """The planes and cylinders a child intersects (in a union: its complement's), or None.
+
+    With ``open_solids``, a cuboid stands for its six planes and a capped cylinder for
+    its lateral surface and caps.
+    """
     if union:
         if isinstance(node, Leaf) and isinstance(node.primitive, Plane):
-            return node.primitive.flipped()
-        if isinstance(node, Complement) and isinstance(node.child, Leaf) and isinstance(node.child.primitive, Cylinder):
-            return node.child.primitive
+            return [node.primitive.flipped()]
+        if not (isinstance(node, Complement) and isinstance(node.child, Leaf)):
+            return None
+        prim = node.child.primitive
+    elif isinstance(node, Leaf):
+        prim = node.primitive
+    else:
         return None
-    if isinstance(node, Leaf) and isinstance(node.primitive, (Plane, Cylinder)):
-        return node.primitive
+    if isinstance(prim, Cylinder) or (isinstance(prim, Plane) and not union):
+        return [prim]
+    if open_solids and isinstance(prim, Box) and prim.is_cuboid(1e-9):
+        return list(prim.halfspaces())
+    if open_solids and isinstance(prim, CappedCone) and prim.r1 == prim.r2:
+        return [prim.lateral(), *prim.caps()]
     return None
 
 
@@ -262,4 +339,4 @@ def _box(group: list[tuple[int, Plane]], region: _Region) -> Box | None:
     return Box(tuple(center), tuple(map(tuple, axes)))
 
 
-__all__ = ["contract_solids", "ORTHOGONAL_TOL"]
+__all__ = ["contract_solids", "gathered_leaves", "ORTHOGONAL_TOL"]

@@ -430,6 +430,7 @@ def optimize_tree(
     seed: int = 0,
     time_limit: float | None = None,
     problem: Problem | None = None,
+    cost=None,
 ) -> PipelineResult:
     """Run the whole pipeline on ``tree``.
 
@@ -448,7 +449,11 @@ def optimize_tree(
         Seconds for the minimizer (the rest of the pipeline is polynomial).
     problem : Problem, optional
         Pre-sampled CITs of ``tree`` (skips sampling).
+    cost : callable ``Node -> int``, optional
+        What the candidates are compared by (default ``node_count``; synthesis passes
+        the node count after planes are gathered into solids).
     """
+    cost = node_count if cost is None else cost
     if redundancy not in REDUNDANCY_VARIANTS:
         raise InputError(f"unknown redundancy variant {redundancy!r}; use one of {', '.join(REDUNDANCY_VARIANTS)}")
     solver = get_minimizer(minimizer)
@@ -489,12 +494,12 @@ def optimize_tree(
         candidates["minimizer"] = result.nodes
         phi_rem = remove_redundancy(reduced, problem.points, care=decomposition.remaining)
         candidates["phi_rem"] = node_count(phi_rem)
-        if node_count(phi_rem) < result.nodes:
+        if cost(phi_rem) < cost(result.tree):
             remaining_tree = phi_rem
     lap("remaining")
     assembled = remove_redundancy(assemble(remaining_tree, decomposition), problem.points)
     candidates["assembled"] = node_count(assembled)
-    final, chosen = (assembled, "assembled") if node_count(assembled) <= node_count(reduced) else (reduced, "redundancy")
+    final, chosen = (assembled, "assembled") if cost(assembled) <= cost(reduced) else (reduced, "redundancy")
     lap("reassemble")
     timing["total"] = time.monotonic() - start
     valid = bool(np.array_equal(inside(final, problem.points), np.asarray(problem.labels, bool)))

@@ -9,6 +9,7 @@ validation on the CIT representatives and on seeded volume samples.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -171,7 +172,8 @@ def synthesize(
     if minimizer not in (None, "none"):
         report("optimize", f"{simplified_nodes} nodes; optimization pipeline with {minimizer}")
         budget = 60.0 if timeout is None else float(np.clip(wall_start + timeout - time.time(), 3.0, 60.0))
-        tree, optimization = optimize_result(tree, problem, minimizer, seed=seed, time_limit=budget)
+        tree, optimization = optimize_result(tree, problem, minimizer, seed=seed, time_limit=budget,
+                                             solid_leaves=solid_leaves)
     timing["optimize"] = time.perf_counter() - clock
     clock = time.perf_counter()
     optimized_nodes = node_count(tree)
@@ -218,40 +220,48 @@ def synthesize(
 
 
 def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int = 0, rounds: int = 2,
-                    samples: int = 20_000, time_limit: float = 30.0) -> tuple[Node, dict]:
+                    samples: int = 20_000, time_limit: float = 30.0, solid_leaves: bool = False) -> tuple[Node, dict]:
     """``tree`` through the optimization pipeline, while that shrinks it and keeps every label.
 
     The tree's own halfspaces are sampled (``samples`` uniform points) together with
     the problem's CIT representatives, so every CIT of the problem is a CIT sample of
     the pipeline and the optimized tree keeps its label. A round whose result is not
-    smaller, or (a bug guard) loses a label, ends the loop.
+    smaller, or (a bug guard) loses a label, ends the loop. With ``solid_leaves``,
+    "smaller" is counted after planes are gathered into solids (:mod:`.contract`), and
+    the minimizers cost their terms the same way.
 
     Returns
     -------
     tree : Node
     info : dict
-        Node counts per round, the minimizer, seconds.
+        Node counts per round (gathered, with ``solid_leaves``), the minimizer, seconds.
     """
+    from .contract import contract_solids
     from .pipeline import optimize_tree
     from .tree_sampling import sample_tree
 
+    def cost(t: Node) -> int:
+        return node_count(contract_solids(t, problem.bbox)) if solid_leaves else node_count(t)
+
     start = time.perf_counter()
-    history = [node_count(tree)]
+    history = [cost(tree)]
     for round_ in range(rounds):
         left = time_limit - (time.perf_counter() - start)
         if round_ and left < 0.5 * time_limit:
             break  # a second round only while most of the budget is left
         try:
             sampled = sample_tree(tree, samples=samples, seed=seed + round_, extra_points=problem.points)
+            if solid_leaves:
+                sampled = dataclasses.replace(sampled, meta={**sampled.meta, "solid_leaves": True})
             out = optimize_tree(tree, minimizer=minimizer, seed=seed + round_, time_limit=max(0.5 * left, 1.0),
-                                problem=sampled)
+                                problem=sampled, cost=cost)
         except InputError:
             break
         candidate = _bounded(out.tree, problem)
-        if node_count(candidate) >= node_count(tree) or not np.array_equal(inside(candidate, problem.points), problem.labels):
+        if cost(candidate) >= history[-1] or not np.array_equal(inside(candidate, problem.points), problem.labels):
             break
         tree = candidate
-        history.append(node_count(tree))
+        history.append(cost(tree))
     return tree, {"minimizer": minimizer, "nodes": history, "seconds": time.perf_counter() - start}
 
 

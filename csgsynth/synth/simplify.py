@@ -239,6 +239,74 @@ def _union_of_complements(children: list[Node]) -> Node:
     return Union(*rest, merged) if rest else merged
 
 
+# ---------------------------------------------------------------- factoring
+
+
+def factor(tree: Node) -> Node:
+    """Common children taken out of unions of intersections, and dually.
+
+    ``(A ∩ B) ∪ (A ∩ C) ∪ D = (A ∩ (B ∪ C)) ∪ D``, and ``(A ∪ B) ∩ (A ∪ C) = A ∪ (B ∩ C)``:
+    greedily the child shared by most terms first, recursively inside the new inner
+    operator; an exact identity (no samples needed), applied where it lowers
+    ``node_count``. Differences are seen as intersections with complements.
+    """
+    memo: dict[int, Node] = {}
+    for node in walk(tree):
+        kids = [memo[id(c)] for c in node.children]
+        if isinstance(node, (Union, Intersection)):
+            rebuilt = type(node)(*kids)
+            factored = _factor(type(node), kids)
+            memo[id(node)] = factored if node_count(factored) < node_count(rebuilt) else rebuilt
+        elif isinstance(node, Leaf):
+            memo[id(node)] = node
+        else:
+            memo[id(node)] = type(node)(*kids)
+    result = normalize(memo[id(tree)])
+    return result if node_count(result) < node_count(tree) else tree
+
+
+def _terms(kind, children: list[Node]) -> list[list[Node]]:
+    """Each child of a ``kind`` node as the list of its factors (children of the dual operator)."""
+    other = Intersection if kind is Union else Union
+    terms = []
+    for child in children:
+        if isinstance(child, other):
+            terms.append(list(dict.fromkeys(child.children)))
+        elif kind is Union and isinstance(child, Difference):
+            terms.append([child.children[0], *(Complement(c) for c in child.children[1:])])
+        else:
+            terms.append([child])
+    return terms
+
+
+def _factor(kind, children: list[Node]) -> Node:
+    other = Intersection if kind is Union else Union
+    terms = _terms(kind, _flat(kind, children))
+    while True:
+        counts: dict[Node, int] = {}
+        for term in terms:
+            for factor_ in term:
+                counts[factor_] = counts.get(factor_, 0) + 1
+        shared = [f for f, count in counts.items() if count > 1]
+        if not shared:
+            break
+        common = max(shared, key=lambda f: counts[f])  # first of the most shared: deterministic
+        having = [t for t in terms if common in t]
+        rest = [t for t in terms if common not in t]
+        if any(len(t) == 1 for t in having):  # absorption: A ∪ (A ∩ B) = A
+            merged = [common]
+        else:
+            inner = [_term_node(other, [f for f in t if f != common]) for t in having]
+            merged = [common, _factor(kind, inner)]
+        terms = rest + [merged]
+    nodes = [_term_node(other, t) for t in terms]
+    return nodes[0] if len(nodes) == 1 else kind(*nodes)
+
+
+def _term_node(kind, factors: list[Node]) -> Node:
+    return factors[0] if len(factors) == 1 else kind(*factors)
+
+
 # ---------------------------------------------------------------- pruning
 
 
@@ -342,4 +410,4 @@ def _combine(union: bool, nodes: list[Node], values: _Values, n: int) -> np.ndar
     return out
 
 
-__all__ = ["simplify", "merge_similar", "recognize_solids", "normalize", "prune"]
+__all__ = ["simplify", "merge_similar", "recognize_solids", "normalize", "factor", "prune"]

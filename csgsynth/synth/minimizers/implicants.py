@@ -16,6 +16,11 @@ plus one when every literal is a complemented solid (the term is then written
 so it costs no more than any other literal. A union of ``t`` terms costs the sum
 of the terms plus ``t - 1``, so ``cube_weights`` (the term cost plus one) add up to
 the DNF's node count plus one, which is what the set-cover minimizers minimize.
+
+A problem whose ``meta["solid_leaves"]`` is true will have its planes gathered into
+box and capped-cylinder leaves afterwards (:mod:`csgsynth.synth.contract`); its
+cubes are then costed by the leaves they will have (``gathered_leaves``), so the
+cover prefers terms that become few solids.
 """
 
 from __future__ import annotations
@@ -49,11 +54,14 @@ class LiteralTable:
         Distinct positive minterms (positive CITs over the atoms).
     off : (q, a) bool
         Distinct negative minterms.
+    solid_leaves : bool
+        Cost cubes by their leaves after planes are gathered into solids.
     """
 
     atoms: tuple
     on: np.ndarray
     off: np.ndarray
+    solid_leaves: bool = False
 
     @property
     def solid_atoms(self) -> np.ndarray:
@@ -124,7 +132,8 @@ def literal_table(problem: Problem) -> LiteralTable:
                 f"the problem's atoms cannot describe its labels: a positive and a negative CIT agree on all "
                 f"{len(kept)} atoms (positive minterm {on[i].astype(int).tolist()})"
             )
-    return LiteralTable(atoms=tuple(atoms[i] for i in kept), on=on, off=off)
+    return LiteralTable(atoms=tuple(atoms[i] for i in kept), on=on, off=off,
+                        solid_leaves=bool(problem.meta.get("solid_leaves", False)))
 
 
 def _mismatches(cubes: np.ndarray, minterms: np.ndarray) -> np.ndarray:
@@ -296,10 +305,34 @@ def expand_minterms(table: LiteralTable, order: np.ndarray | None = None, *, dea
 
 def cube_weights(cubes: np.ndarray, table: LiteralTable) -> np.ndarray:
     """``(n,) int``: node cost of each cube as a DNF term, plus one (see module doc)."""
-    literals = (cubes != ABSENT).sum(axis=1)
+    literals = _gathered_literals(cubes, table) if table.solid_leaves else (cubes != ABSENT).sum(axis=1)
     negated_solids = ((cubes == 0) & table.solid_atoms[None, :]).sum(axis=1)
     only_negated_solids = (literals > 0) & (negated_solids == literals)
     return 2 * literals + only_negated_solids.astype(int)
+
+
+def _gathered_literals(cubes: np.ndarray, table: LiteralTable) -> np.ndarray:
+    """``(n,) int``: leaves of each cube once its planes are gathered into solids."""
+    from ...csg.surfaces import Cylinder, Plane
+    from ..contract import gathered_leaves
+
+    plane = np.array([isinstance(a, Plane) for a in table.atoms], bool)
+    cylinder = np.array([isinstance(a, Cylinder) for a in table.atoms], bool)
+    present = cubes != ABSENT
+    gatherable = present & (plane[None, :] | (cylinder[None, :] & (cubes == 1)))
+    counts = present.sum(axis=1) - gatherable.sum(axis=1)
+    memo: dict[bytes, int] = {}
+    for i in np.flatnonzero(gatherable.sum(axis=1) > 1):
+        cols = np.flatnonzero(gatherable[i])
+        key = cols.tobytes() + cubes[i, cols].tobytes()
+        if key not in memo:
+            planes = [table.atoms[j] if cubes[i, j] == 1 else table.atoms[j].flipped() for j in cols if plane[j]]
+            cylinders = [table.atoms[j] for j in cols if cylinder[j]]
+            memo[key] = gathered_leaves(planes, cylinders) if planes else len(cylinders)
+        counts[i] += memo[key]
+    single = gatherable.sum(axis=1) == 1
+    counts[single] += 1
+    return counts
 
 
 def dnf_nodes(weights) -> int:
