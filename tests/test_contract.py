@@ -92,6 +92,22 @@ def test_two_boxes_of_one_frame_become_one():
     _same(tree, out)
 
 
+def test_boxes_that_meet_in_a_union_become_one_and_a_gap_keeps_them_apart():
+    frame = _frame(0.2)
+
+    def box(lo, hi):
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        return Leaf(Box(tuple(frame @ ((lo + hi) / 2)), tuple(map(tuple, (frame * ((hi - lo) / 2)).T))))
+
+    ball = Leaf(Sphere((0, 0, 0), 0.3))
+    touching = Union(box([-1, -1, -1], [0, 1, 1]), box([0, -1, -1], [1.5, 1, 1]), box([-0.5, -0.5, -0.5], [0.5, 0.5, 0.5]), ball)
+    out = contract_solids(touching, BBOX)
+    assert node_count(out) == 3  # one box | ball
+    _same(touching, out)
+    apart = Union(box([-1, -1, -1], [0, 1, 1]), box([0.1, -1, -1], [1.5, 1, 1]), ball)
+    assert node_count(contract_solids(apart, BBOX)) == 5
+
+
 def test_redundant_parallel_plane_is_dropped():
     tight, loose = Leaf(Plane((1, 0, 0), 0.2)), Leaf(Plane((1, 0, 0), 0.9))
     tree = Intersection(tight, loose, Leaf(Plane((-1, 0, 0), 0.4)), Leaf(Sphere((0, 0, 0), 1.5)))

@@ -11,7 +11,9 @@ same to our trees, so that their node counts mean the same thing:
   directions orthogonal to each other (within ``ORTHOGONAL_TOL``, the detector's
   own regularization tolerance), at most three per box, one plane per side of a
   direction;
-* in a union, the same applies to the complements (``h1 ∪ h2 = ¬(¬h1 ∩ ¬h2)``).
+* in a union, the same applies to the complements (``h1 ∪ h2 = ¬(¬h1 ∩ ¬h2)``), and
+  boxes of one frame that meet along one axis with equal other extents (or nest)
+  become one box.
 
 Common children are then factored out of unions of intersections (and dually,
 :func:`~csgsynth.synth.simplify.factor`), and the planes gathered again.
@@ -145,7 +147,72 @@ def _contract(kids: list[Node], region: _Region, *, union: bool) -> Node:
         candidate = _gathered(flat, region, union=union, open_solids=open_solids)
         if best is None or node_count(candidate) < node_count(best):
             best = candidate
+    if union and isinstance(best, Union):
+        best = _merged_boxes(best, region)
     return best
+
+
+def _merged_boxes(node: Union, region: _Region) -> Node:
+    """Boxes of one union that share a frame and two extents, and meet on the third, as one."""
+    boxes = [c for c in node.children if isinstance(c, Leaf) and isinstance(c.primitive, Box) and c.primitive.is_cuboid(1e-9)]
+    if len(boxes) < 2:
+        return node
+    scale = 1e-9 * region.grow
+    merged = [b.primitive for b in boxes]
+    changed = True
+    while changed:
+        changed = False
+        for i in range(len(merged)):
+            for j in range(i + 1, len(merged)):
+                joined = _joined(merged[i], merged[j], scale)
+                if joined is not None:
+                    merged[i] = joined
+                    del merged[j]
+                    changed = True
+                    break
+            if changed:
+                break
+    if len(merged) == len(boxes):
+        return node
+    rest = [c for c in node.children if c not in set(boxes)]
+    children = rest + [Leaf(b) for b in merged]
+    return Union(*children) if len(children) > 1 else children[0]
+
+
+def _frame(box: Box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(unit axes as rows, lower, upper)`` of a cuboid along its own axes."""
+    axes = np.asarray(box.axes)
+    half = np.linalg.norm(axes, axis=1)
+    units = axes / half[:, None]
+    centre = units @ np.asarray(box.center)
+    return units, centre - half, centre + half
+
+
+def _joined(a: Box, b: Box, tol: float) -> Box | None:
+    """The union of two cuboids when it is one cuboid (same frame; one inside the other,
+    or two extents equal and the third overlapping or touching), else None."""
+    ua, lo_a, hi_a = _frame(a)
+    ub, lo_b, hi_b = _frame(b)
+    match = np.abs(ua @ ub.T)
+    if not np.all(match.max(axis=1) >= 1 - PARALLEL_TOL):
+        return None
+    order = match.argmax(axis=1)
+    sign = np.sign(np.einsum("ij,ij->i", ua, ub[order]))
+    lo_b, hi_b = np.where(sign > 0, lo_b[order], -hi_b[order]), np.where(sign > 0, hi_b[order], -lo_b[order])
+    if np.all(lo_a <= lo_b + tol) and np.all(hi_b <= hi_a + tol):
+        return a  # b inside a
+    if np.all(lo_b <= lo_a + tol) and np.all(hi_a <= hi_b + tol):
+        return b
+    equal = (np.abs(lo_a - lo_b) <= tol) & (np.abs(hi_a - hi_b) <= tol)
+    if equal.sum() != 2:
+        return None
+    k = int(np.flatnonzero(~equal)[0])
+    if lo_b[k] > hi_a[k] + tol or lo_a[k] > hi_b[k] + tol:
+        return None  # a gap between them
+    lo, hi = lo_a.copy(), hi_a.copy()
+    lo[k], hi[k] = min(lo_a[k], lo_b[k]), max(hi_a[k], hi_b[k])
+    centre = ua.T @ ((lo + hi) / 2.0)
+    return Box(tuple(centre), tuple(map(tuple, ua * ((hi - lo) / 2.0)[:, None])))
 
 
 def _gathered(flat: list[Node], region: _Region, *, union: bool, open_solids: bool) -> Node:
