@@ -284,10 +284,37 @@ def _gather(planes: list[tuple[int, Plane]], cylinders: list[tuple[int, Cylinder
     return capped, groups, [(j, p) for j, p in free if j not in grouped]
 
 
-def gathered_leaves(planes, cylinders) -> int:
-    """Leaves of an intersection of these planes and (inside) cylinders after gathering."""
-    capped, groups, singles = _gather(list(enumerate(planes)), list(enumerate(cylinders, len(planes))))
-    return len(cylinders) + len(groups) + len(singles)
+def plane_frames(atoms) -> np.ndarray:
+    """``(a,) int``: a frame id per plane atom (-1 for other atoms).
+
+    Plane directions (a normal up to sign) are grouped first-fit, most-used first,
+    into frames of at most three mutually orthogonal directions: the boxes planes of
+    one frame can share.
+    """
+    frames = -np.ones(len(atoms), int)
+    directions: list[tuple[np.ndarray, list[int]]] = []
+    for j, atom in enumerate(atoms):
+        if not isinstance(atom, Plane):
+            continue
+        n = np.asarray(atom.normal)
+        for d, members in directions:
+            if abs(float(n @ d)) >= 1 - PARALLEL_TOL:
+                members.append(j)
+                break
+        else:
+            directions.append((n, [j]))
+    directions.sort(key=lambda item: (-len(item[1]), item[1][0]))
+    groups: list[list[np.ndarray]] = []
+    for d, members in directions:
+        for k, group in enumerate(groups):
+            if len(group) < 3 and all(abs(float(d @ e)) <= ORTHOGONAL_TOL for e in group):
+                group.append(d)
+                break
+        else:
+            k = len(groups)
+            groups.append([d])
+        frames[members] = k
+    return frames
 
 
 def _capped(cylinder: Cylinder, caps: list[tuple[int, Plane]], region: _Region) -> CappedCone | None:
@@ -406,4 +433,4 @@ def _box(group: list[tuple[int, Plane]], region: _Region) -> Box | None:
     return Box(tuple(center), tuple(map(tuple, axes)))
 
 
-__all__ = ["contract_solids", "gathered_leaves", "ORTHOGONAL_TOL"]
+__all__ = ["contract_solids", "plane_frames", "ORTHOGONAL_TOL"]

@@ -19,8 +19,9 @@ the DNF's node count plus one, which is what the set-cover minimizers minimize.
 
 A problem whose ``meta["solid_leaves"]`` is true will have its planes gathered into
 box and capped-cylinder leaves afterwards (:mod:`csgsynth.synth.contract`); its
-cubes are then costed by the leaves they will have (``gathered_leaves``), so the
-cover prefers terms that become few solids.
+cubes are then costed by an estimate of the leaves they will have (one per frame of
+orthogonal plane directions they touch), so the cover prefers terms that become few
+solids.
 """
 
 from __future__ import annotations
@@ -312,26 +313,26 @@ def cube_weights(cubes: np.ndarray, table: LiteralTable) -> np.ndarray:
 
 
 def _gathered_literals(cubes: np.ndarray, table: LiteralTable) -> np.ndarray:
-    """``(n,) int``: leaves of each cube once its planes are gathered into solids."""
-    from ...csg.surfaces import Cylinder, Plane
-    from ..contract import gathered_leaves
+    """``(n,) int``: leaves of each cube once its planes are gathered into boxes.
 
-    plane = np.array([isinstance(a, Plane) for a in table.atoms], bool)
-    cylinder = np.array([isinstance(a, Cylinder) for a in table.atoms], bool)
+    A cost estimate, vectorized for the tens of thousands of primes of a chart: the
+    plane atoms are split once into frames of mutually orthogonal directions
+    (:func:`~csgsynth.synth.contract.plane_frames`), and a cube's planes cost one leaf
+    per frame they touch; every other literal costs one (caps a cylinder would take
+    are not discounted).
+    """
+    from ..contract import plane_frames
+
+    frames = plane_frames(table.atoms)
     present = cubes != ABSENT
-    gatherable = present & (plane[None, :] | (cylinder[None, :] & (cubes == 1)))
-    counts = present.sum(axis=1) - gatherable.sum(axis=1)
-    memo: dict[bytes, int] = {}
-    for i in np.flatnonzero(gatherable.sum(axis=1) > 1):
-        cols = np.flatnonzero(gatherable[i])
-        key = cols.tobytes() + cubes[i, cols].tobytes()
-        if key not in memo:
-            planes = [table.atoms[j] if cubes[i, j] == 1 else table.atoms[j].flipped() for j in cols if plane[j]]
-            cylinders = [table.atoms[j] for j in cols if cylinder[j]]
-            memo[key] = gathered_leaves(planes, cylinders) if planes else len(cylinders)
-        counts[i] += memo[key]
-    single = gatherable.sum(axis=1) == 1
-    counts[single] += 1
+    plane = frames >= 0
+    counts = (present & ~plane[None, :]).sum(axis=1)
+    if plane.any():
+        onehot = np.zeros((len(frames), int(frames.max()) + 1), np.float32)
+        onehot[np.flatnonzero(plane), frames[plane]] = 1.0
+        for start in range(0, len(cubes), 8192):
+            block = present[start:start + 8192].astype(np.float32) @ onehot
+            counts[start:start + 8192] += (block > 0).sum(axis=1)
     return counts
 
 
