@@ -108,6 +108,16 @@ def test_boxes_that_meet_in_a_union_become_one_and_a_gap_keeps_them_apart():
     assert node_count(contract_solids(apart, BBOX)) == 5
 
 
+def test_constant_nodes_pass_through():
+    from csgsynth.csg.tree import EMPTY, EVERYTHING
+
+    planes = Intersection(Leaf(Plane((1, 0, 0), 0.5)), Leaf(Plane((-1, 0, 0), 0.5)))
+    tree = Union(Intersection(planes, EVERYTHING), Intersection(Leaf(Sphere((0, 0, 0), 1.0)), Union(EMPTY, planes)))
+    out = contract_solids(tree, BBOX)
+    assert node_count(out) <= node_count(tree)
+    _same(tree, out)
+
+
 def test_redundant_parallel_plane_is_dropped():
     tight, loose = Leaf(Plane((1, 0, 0), 0.2)), Leaf(Plane((1, 0, 0), 0.9))
     tree = Intersection(tight, loose, Leaf(Plane((-1, 0, 0), 0.4)), Leaf(Sphere((0, 0, 0), 1.5)))

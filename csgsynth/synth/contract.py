@@ -142,6 +142,8 @@ def _contract(kids: list[Node], region: _Region, *, union: bool) -> Node:
     flat: list[Node] = []
     for kid in kids:
         flat.extend(kid.children if isinstance(kid, kind) else [kid])
+    if not flat:  # EMPTY (an empty union) or EVERYTHING (an empty intersection)
+        return kind()
     best = None
     for open_solids in (False, True):
         candidate = _gathered(flat, region, union=union, open_solids=open_solids)

@@ -244,6 +244,7 @@ def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int =
         return node_count(contract_solids(t, problem.bbox)) if solid_leaves else node_count(t)
 
     start = time.perf_counter()
+    end = time.monotonic() + time_limit  # the pipeline's redundancy removal stops there too
     history = [cost(tree)]
     for round_ in range(rounds):
         left = time_limit - (time.perf_counter() - start)
@@ -254,7 +255,7 @@ def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int =
             if solid_leaves:
                 sampled = dataclasses.replace(sampled, meta={**sampled.meta, "solid_leaves": True})
             out = optimize_tree(tree, minimizer=minimizer, seed=seed + round_, time_limit=max(0.5 * left, 1.0),
-                                problem=sampled, cost=cost)
+                                problem=sampled, cost=cost, deadline=end)
         except InputError:
             break
         candidate = _bounded(out.tree, problem)
