@@ -47,6 +47,7 @@ bench: $(STAMP)
 	for part in inflated shipped qubo qubo-random report; do $(PY) benchmarks/minimizers.py $$part --data $(DATA) || exit 1; done
 	$(PY) benchmarks/bsh.py --data $(DATA)
 	$(PY) benchmarks/bsh.py --trees benchmarks/results/trees --out benchmarks/results/bsh.ours.json
+	$(PY) benchmarks/robustness.py --data $(DATA) --timeout 60
 	$(PY) -m csgsynth.cli report benchmarks/results -o benchmarks/results/report --data $(DATA) --force
 
 fuzz: $(STAMP)

@@ -132,6 +132,42 @@ def node_count(tree: Node) -> int:
     return memo[id(tree)]
 
 
+class NodeCounter:
+    """:func:`node_count` with one memo over many calls (trees that share subtrees).
+
+    Passes that compare many candidates built from the same children (contraction,
+    factoring) would otherwise walk those children again for every candidate.
+    """
+
+    def __init__(self):
+        self.memo: dict[Node, int] = {}
+
+    def __call__(self, tree: Node) -> int:
+        memo = self.memo
+        stack = [tree]
+        while stack:
+            node = stack[-1]
+            if node in memo:
+                stack.pop()
+                continue
+            missing = [c for c in node.children if c not in memo]
+            if missing:
+                stack.extend(missing)
+                continue
+            stack.pop()
+            if isinstance(node, Leaf):
+                count = 1
+            elif isinstance(node, Complement):
+                child = node.child
+                halfspace = isinstance(child, Leaf) and isinstance(child.primitive, Surface)
+                count = memo[child] + (0 if halfspace else 1)
+            else:
+                kids = [memo[c] for c in node.children]
+                count = sum(kids) + max(len(kids) - 1, 0)
+            memo[node] = count
+        return memo[tree]
+
+
 def leaf_count(tree: Node) -> int:
     """Number of leaf occurrences in the tree (shared leaves counted each time)."""
     memo: dict[int, int] = {}

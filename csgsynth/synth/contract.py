@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from ..csg.evaluate import node_count
+from ..csg.evaluate import NodeCounter, node_count
 from ..csg.solids import Box, CappedCone
 from ..csg.surfaces import Cylinder, Plane
 from ..csg.tree import Complement, Difference, Intersection, Leaf, Node, Union, walk
@@ -80,12 +80,13 @@ def _gather_tree(tree: Node, region: "_Region") -> Node:
 
     nnf = _nnf(tree, True, {})
     out: dict[int, Node] = {}
+    count = NodeCounter()
     for node in walk(nnf):
         kids = [out[id(c)] for c in node.children]
         if isinstance(node, Intersection):
-            out[id(node)] = _contract(kids, region, union=False)
+            out[id(node)] = _contract(kids, region, count, union=False)
         elif isinstance(node, Union):
-            out[id(node)] = _contract(kids, region, union=True)
+            out[id(node)] = _contract(kids, region, count, union=True)
         else:
             out[id(node)] = node
     return normalize(out[id(nnf)])
@@ -131,7 +132,7 @@ def _nnf(node: Node, positive: bool, memo: dict) -> Node:
     return result
 
 
-def _contract(kids: list[Node], region: _Region, *, union: bool) -> Node:
+def _contract(kids: list[Node], region: _Region, count: NodeCounter, *, union: bool) -> Node:
     """One intersection (or, on complements, one union) with its planes gathered.
 
     Box and capped-cylinder leaves already there are taken apart into their surfaces
@@ -147,7 +148,7 @@ def _contract(kids: list[Node], region: _Region, *, union: bool) -> Node:
     best = None
     for open_solids in (False, True):
         candidate = _gathered(flat, region, union=union, open_solids=open_solids)
-        if best is None or node_count(candidate) < node_count(best):
+        if best is None or count(candidate) < count(best):
             best = candidate
     if union and isinstance(best, Union):
         best = _merged_boxes(best, region)

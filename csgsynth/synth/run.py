@@ -219,6 +219,12 @@ def synthesize(
     return Result(tree, problem, metrics, info, tuple(records))
 
 
+# Above this many nodes the optimization pass compares trees by their plain node count:
+# gathering a tree of n nodes costs about n / 3000 s (model 153's 10^4-node candidates
+# took longer than the pass's whole budget).
+GATHERED_COST_NODES = 2000
+
+
 def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int = 0, rounds: int = 2,
                     samples: int = 20_000, time_limit: float = 30.0, solid_leaves: bool = False) -> tuple[Node, dict]:
     """``tree`` through the optimization pipeline, while that shrinks it and keeps every label.
@@ -227,8 +233,9 @@ def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int =
     the problem's CIT representatives, so every CIT of the problem is a CIT sample of
     the pipeline and the optimized tree keeps its label. A round whose result is not
     smaller, or (a bug guard) loses a label, ends the loop. With ``solid_leaves``,
-    "smaller" is counted after planes are gathered into solids (:mod:`.contract`), and
-    the minimizers cost their terms the same way.
+    "smaller" is counted after planes are gathered into solids (:mod:`.contract`) for
+    trees of at most ``GATHERED_COST_NODES`` nodes, and the minimizers cost their
+    terms the same way.
 
     Returns
     -------
@@ -241,7 +248,10 @@ def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int =
     from .tree_sampling import sample_tree
 
     def cost(t: Node) -> int:
-        return node_count(contract_solids(t, problem.bbox)) if solid_leaves else node_count(t)
+        nodes = node_count(t)
+        if not solid_leaves or nodes > GATHERED_COST_NODES:
+            return nodes  # an upper bound of the gathered count, for trees too big to gather often
+        return node_count(contract_solids(t, problem.bbox))
 
     start = time.perf_counter()
     end = time.monotonic() + time_limit  # the pipeline's redundancy removal stops there too

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..csg.evaluate import inside, node_count
+from ..csg.evaluate import NodeCounter, inside, node_count
 from ..csg.solids import Solid
 from ..csg.surfaces import Surface
 from ..csg.tree import EMPTY, EVERYTHING, Complement, Difference, Intersection, Leaf, Node, Union, walk
@@ -251,12 +251,13 @@ def factor(tree: Node) -> Node:
     ``node_count``. Differences are seen as intersections with complements.
     """
     memo: dict[int, Node] = {}
+    count = NodeCounter()
     for node in walk(tree):
         kids = [memo[id(c)] for c in node.children]
         if isinstance(node, (Union, Intersection)):
             rebuilt = type(node)(*kids)
             factored = _factor(type(node), kids)
-            memo[id(node)] = factored if node_count(factored) < node_count(rebuilt) else rebuilt
+            memo[id(node)] = factored if count(factored) < count(rebuilt) else rebuilt
         elif isinstance(node, Leaf):
             memo[id(node)] = node
         else:
