@@ -47,19 +47,6 @@ def test_redundancy_removal_undoes_copies_and_negations():
     assert np.array_equal(inside(reduced, problem.points), problem.labels)
 
 
-def test_a_past_deadline_stops_redundancy_removal_and_the_pipeline_stays_valid():
-    import time
-
-    tree = Union(Intersection(MODEL, MODEL), Complement(Complement(Intersection(A, Union(A, B)))))
-    problem = sample_tree(tree, samples=4000, seed=0)
-    stopped = remove_redundancy(tree, problem.points, deadline=time.monotonic() - 1.0)
-    assert np.array_equal(inside(stopped, problem.points), problem.labels)
-    assert node_count(remove_redundancy(tree, problem.points)) < node_count(stopped) <= node_count(tree)
-    inflated = inflate(MODEL, DATA_SET_1, seed=4).tree
-    result = optimize_tree(inflated, samples=6000, seed=1, deadline=time.monotonic() - 1.0)
-    assert result.valid and result.nodes <= node_count(inflated)
-
-
 def test_hierarchical_samples_are_coarse_to_fine():
     box = np.array([[0.0, 0, 0], [1, 1, 1]])
     pts = hierarchical_samples(box, 0.2)

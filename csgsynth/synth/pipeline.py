@@ -231,7 +231,7 @@ def _first_redundant(tree: Node, care: np.ndarray, values: _PackedValues):
     return None
 
 
-def remove_redundancy(tree: Node, points, care: np.ndarray | None = None, *, deadline: float | None = None) -> Node:
+def remove_redundancy(tree: Node, points, care: np.ndarray | None = None) -> Node:
     """Drop every node whose removal keeps the label of every (cared-for) point.
 
     A node is replaced by the empty set, by all of space, or by one of its children
@@ -247,9 +247,6 @@ def remove_redundancy(tree: Node, points, care: np.ndarray | None = None, *, dea
         The samples (CIT representatives or octree cell centers).
     care : (m,) bool, optional
         Only these points must keep their label (default: all).
-    deadline : float, optional
-        ``time.monotonic()`` after which no further node is removed (every step keeps
-        the labels, so the tree so far is returned).
 
     Returns
     -------
@@ -261,7 +258,7 @@ def remove_redundancy(tree: Node, points, care: np.ndarray | None = None, *, dea
     values = _PackedValues(pts)
     care_bits = _pack(care_mask)
     current = fold(tree)
-    while deadline is None or time.monotonic() < deadline:
+    while True:
         found = _first_redundant(current, care_bits, values)
         if found is None:
             return current
@@ -270,7 +267,6 @@ def remove_redundancy(tree: Node, points, care: np.ndarray | None = None, *, dea
         if node_count(candidate) >= node_count(current):
             return current  # cannot happen (every replacement shrinks); never loop on it
         current = candidate
-    return current
 
 
 # --- dominant halfspace decomposition ---------------------------------------------------
@@ -435,7 +431,6 @@ def optimize_tree(
     time_limit: float | None = None,
     problem: Problem | None = None,
     cost=None,
-    deadline: float | None = None,
 ) -> PipelineResult:
     """Run the whole pipeline on ``tree``.
 
@@ -457,10 +452,6 @@ def optimize_tree(
     cost : callable ``Node -> int``, optional
         What the candidates are compared by (default ``node_count``; synthesis passes
         the node count after planes are gathered into solids).
-    deadline : float, optional
-        ``time.monotonic()`` by which the whole pipeline should end: redundancy
-        removal stops there (keeping what it removed) and the minimizer gets what is
-        left (at least 0.1 s). Default: only ``time_limit`` bounds the minimizer.
     """
     cost = node_count if cost is None else cost
     if redundancy not in REDUNDANCY_VARIANTS:
@@ -485,7 +476,7 @@ def optimize_tree(
         check_points = np.concatenate([octree, problem.points])
     else:
         check_points = problem.points
-    reduced = remove_redundancy(tree, check_points, deadline=deadline) if redundancy != "none" else fold(tree)
+    reduced = remove_redundancy(tree, check_points) if redundancy != "none" else fold(tree)
     lap("redundancy")
     decomposition = dominant_halfspaces(problem)
     rest = remaining_problem(problem, decomposition)
@@ -498,19 +489,15 @@ def optimize_tree(
     elif labels_rest.all():
         remaining_tree = EVERYTHING
     else:
-        limit = time_limit
-        if deadline is not None:
-            left = max(deadline - time.monotonic(), 0.1)
-            limit = left if limit is None else min(limit, left)
-        result = solver.minimize(rest, seed=seed, time_limit=limit)
+        result = solver.minimize(rest, seed=seed, time_limit=time_limit)
         remaining_tree = result.tree
         candidates["minimizer"] = result.nodes
-        phi_rem = remove_redundancy(reduced, problem.points, care=decomposition.remaining, deadline=deadline)
+        phi_rem = remove_redundancy(reduced, problem.points, care=decomposition.remaining)
         candidates["phi_rem"] = node_count(phi_rem)
         if cost(phi_rem) < cost(result.tree):
             remaining_tree = phi_rem
     lap("remaining")
-    assembled = remove_redundancy(assemble(remaining_tree, decomposition), problem.points, deadline=deadline)
+    assembled = remove_redundancy(assemble(remaining_tree, decomposition), problem.points)
     candidates["assembled"] = node_count(assembled)
     final, chosen = (assembled, "assembled") if cost(assembled) <= cost(reduced) else (reduced, "redundancy")
     lap("reassemble")

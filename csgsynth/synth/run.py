@@ -222,7 +222,7 @@ def synthesize(
 # Above this many nodes the optimization pass compares trees by their plain node count:
 # gathering a tree of n nodes costs about n / 3000 s (model 153's 10^4-node candidates
 # took longer than the pass's whole budget).
-GATHERED_COST_NODES = 2000
+GATHERED_COST_NODES = 6000
 
 
 def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int = 0, rounds: int = 2,
@@ -254,7 +254,6 @@ def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int =
         return node_count(contract_solids(t, problem.bbox))
 
     start = time.perf_counter()
-    end = time.monotonic() + time_limit  # the pipeline's redundancy removal stops there too
     history = [cost(tree)]
     for round_ in range(rounds):
         left = time_limit - (time.perf_counter() - start)
@@ -265,7 +264,7 @@ def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int =
             if solid_leaves:
                 sampled = dataclasses.replace(sampled, meta={**sampled.meta, "solid_leaves": True})
             out = optimize_tree(tree, minimizer=minimizer, seed=seed + round_, time_limit=max(0.5 * left, 1.0),
-                                problem=sampled, cost=cost, deadline=end)
+                                problem=sampled, cost=cost)
         except InputError:
             break
         candidate = _bounded(out.tree, problem)
