@@ -119,17 +119,19 @@ def node_count(tree: Node) -> int:
     """
     memo: dict[int, int] = {}
     for node in walk(tree):
-        if isinstance(node, Leaf):
-            count = 1
-        elif isinstance(node, Complement):
-            child = node.child
-            halfspace = isinstance(child, Leaf) and isinstance(child.primitive, Surface)
-            count = memo[id(child)] + (0 if halfspace else 1)
-        else:
-            kids = [memo[id(c)] for c in node.children]
-            count = sum(kids) + max(len(kids) - 1, 0)
-        memo[id(node)] = count
+        memo[id(node)] = _own_count(node, [memo[id(c)] for c in node.children])
     return memo[id(tree)]
+
+
+def _own_count(node: Node, child_counts: list[int]) -> int:
+    """``node_count`` of ``node`` given its children's (the counting rule, in one place)."""
+    if isinstance(node, Leaf):
+        return 1
+    if isinstance(node, Complement):
+        child = node.child
+        halfspace = isinstance(child, Leaf) and isinstance(child.primitive, Surface)
+        return child_counts[0] + (0 if halfspace else 1)
+    return sum(child_counts) + max(len(child_counts) - 1, 0)
 
 
 class NodeCounter:
@@ -155,16 +157,7 @@ class NodeCounter:
                 stack.extend(missing)
                 continue
             stack.pop()
-            if isinstance(node, Leaf):
-                count = 1
-            elif isinstance(node, Complement):
-                child = node.child
-                halfspace = isinstance(child, Leaf) and isinstance(child.primitive, Surface)
-                count = memo[child] + (0 if halfspace else 1)
-            else:
-                kids = [memo[c] for c in node.children]
-                count = sum(kids) + max(len(kids) - 1, 0)
-            memo[node] = count
+            memo[node] = _own_count(node, [memo[c] for c in node.children])
         return memo[tree]
 
 

@@ -36,6 +36,7 @@ from ..csg.evaluate import NodeCounter, node_count
 from ..csg.solids import Box, CappedCone
 from ..csg.surfaces import Cylinder, Plane
 from ..csg.tree import Complement, Difference, Intersection, Leaf, Node, Union, walk
+from .simplify import factor, normalize
 
 ORTHOGONAL_TOL = math.sin(math.radians(0.5))  # |cos| between directions one box may take
 PARALLEL_TOL = 1e-12  # 1 - |cos| below which two normals are one direction
@@ -62,8 +63,6 @@ def contract_solids(tree: Node, bbox, *, margin: float = 0.1) -> Node:
     grow = margin * float(np.linalg.norm(box[1] - box[0]))
     corners = np.array([[box[i, 0], box[j, 1], box[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
     region = _Region(corners, grow)
-    from .simplify import factor
-
     best = tree
     current = tree
     for _ in range(2):  # factoring can make planes of one frame siblings: gather again
@@ -76,8 +75,6 @@ def contract_solids(tree: Node, bbox, *, margin: float = 0.1) -> Node:
 
 def _gather_tree(tree: Node, region: "_Region") -> Node:
     """One bottom-up gathering pass over the negation normal form, normalized."""
-    from .simplify import normalize
-
     nnf = _nnf(tree, True, {})
     out: dict[int, Node] = {}
     count = NodeCounter()
@@ -120,9 +117,9 @@ def _nnf(node: Node, positive: bool, memo: dict) -> Node:
     elif isinstance(node, Complement):
         result = _nnf(node.child, not positive, memo)
     elif isinstance(node, Difference):
-        first, *rest = node.children
-        parts = [_nnf(first, True, memo)] + [_nnf(c, False, memo) for c in rest]
-        result = Intersection(*parts) if positive else Union(*(_nnf(first, False, memo), *(_nnf(c, True, memo) for c in rest)))
+        first, *rest = node.children  # A - B - C = A ∩ ¬B ∩ ¬C; its complement ¬A ∪ B ∪ C
+        kind = Intersection if positive else Union
+        result = kind(_nnf(first, positive, memo), *(_nnf(c, not positive, memo) for c in rest))
     elif isinstance(node, (Union, Intersection)):
         kind = type(node) if positive else (Intersection if isinstance(node, Union) else Union)
         result = kind(*(_nnf(c, positive, memo) for c in node.children))
@@ -177,7 +174,8 @@ def _merged_boxes(node: Union, region: _Region) -> Node:
                 break
     if len(merged) == len(boxes):
         return node
-    rest = [c for c in node.children if c not in set(boxes)]
+    taken = set(boxes)
+    rest = [c for c in node.children if c not in taken]
     children = rest + [Leaf(b) for b in merged]
     return Union(*children) if len(children) > 1 else children[0]
 
@@ -306,18 +304,26 @@ def plane_frames(atoms) -> np.ndarray:
                 break
         else:
             directions.append((n, [j]))
-    directions.sort(key=lambda item: (-len(item[1]), item[1][0]))
-    groups: list[list[np.ndarray]] = []
-    for d, members in directions:
-        for k, group in enumerate(groups):
-            if len(group) < 3 and all(abs(float(d @ e)) <= ORTHOGONAL_TOL for e in group):
-                group.append(d)
+    for k, group in enumerate(_orthogonal_groups(directions)):
+        for i in group:
+            frames[directions[i][1]] = k
+    return frames
+
+
+def _orthogonal_groups(directions: list[tuple[np.ndarray, list]]) -> list[list[int]]:
+    """Indices of ``directions`` grouped first-fit, most members first, into groups of at
+    most three mutually orthogonal directions (within ``ORTHOGONAL_TOL``)."""
+    order = sorted(range(len(directions)), key=lambda i: -len(directions[i][1]))  # stable: first seen first
+    groups: list[list[int]] = []
+    for i in order:
+        d = directions[i][0]
+        for group in groups:
+            if len(group) < 3 and all(abs(float(d @ directions[k][0])) <= ORTHOGONAL_TOL for k in group):
+                group.append(i)
                 break
         else:
-            k = len(groups)
-            groups.append([d])
-        frames[members] = k
-    return frames
+            groups.append([i])
+    return groups
 
 
 def _capped(cylinder: Cylinder, caps: list[tuple[int, Plane]], region: _Region) -> CappedCone | None:
@@ -387,16 +393,7 @@ def _box_groups(planes: list[tuple[int, Plane]]) -> list[list[tuple[int, Plane]]
                 break
         else:
             directions.append((n, [(i, p)]))
-    directions.sort(key=lambda item: -len(item[1]))
-    groups: list[list[tuple[np.ndarray, list]]] = []
-    for d, members in directions:
-        for group in groups:
-            if len(group) < 3 and all(abs(float(d @ e)) <= ORTHOGONAL_TOL for e, _ in group):
-                group.append((d, members))
-                break
-        else:
-            groups.append([(d, members)])
-    return [[m for _, members in group for m in members] for group in groups]
+    return [[m for i in group for m in directions[i][1]] for group in _orthogonal_groups(directions)]
 
 
 def _box(group: list[tuple[int, Plane]], region: _Region) -> Box | None:

@@ -8,10 +8,8 @@ greedy cover, which is valid by construction.
 
 from __future__ import annotations
 
-import dataclasses
-
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -55,7 +53,7 @@ def prime_chart(table: LiteralTable, *, deadline: float | None = None, max_cubes
         # only the minterms that no prime found so far covers need one.
         found = stop.primes
         covered = coverage(found, table.on).any(axis=0) if len(found) else np.zeros(len(table.on), bool)
-        rest = dataclasses.replace(table, on=table.on[~covered])
+        rest = replace(table, on=table.on[~covered])
         # The expansion may take as long again as the search had (at least 5 s): cut
         # earlier, minterms stay unexpanded and the cover gets much worse.
         late = None if deadline is None else deadline + max(5.0, deadline - start)
