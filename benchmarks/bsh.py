@@ -60,7 +60,11 @@ def read_tree(path: Path):
 def tree_files(args) -> list[tuple[str, str, Path]]:
     if args.trees:
         folder = Path(args.trees)
-        return [(p.stem, "trees", p) for p in sorted(folder.iterdir()) if p.suffix in (".scad", ".json")]
+        return [
+            (p.stem, "trees", p)
+            for p in sorted(folder.iterdir())
+            if p.suffix in (".scad", ".json") and (not args.models or p.stem in args.models)
+        ]
     data = Path(args.data)
     rows = []
     for name in [f"{s}.scad" for s in args.sources]:

@@ -22,6 +22,46 @@ def test_two_crossing_planes_make_four_cells_with_distinct_signs():
     assert np.array_equal(arr.cell_signs[arr.voxel_cell], signs)
 
 
+def test_a_slab_thinner_than_a_voxel_is_exact_on_axis_aligned_planes():
+    # Planes x <= 0.1 and x >= 0.1 + 0.4 voxel: the slab between them holds no voxel
+    # centre of the uniform grid, but axis-aligned planes get voxel edges of their own.
+    box = [[-1, -1, -1], [1, 1, 1]]
+    spacing = grid_for_box(box, resolution=20).spacing
+    planes = [Plane((1, 0, 0), 0.1), Plane((-1, 0, 0), -(0.1 + 0.4 * spacing))]
+    uniform = build_arrangement(planes, grid_for_box(box, resolution=20))
+    fitted_grid = grid_for_box(box, resolution=20, surfaces=planes)
+    fitted = build_arrangement(planes, fitted_grid)
+    slab = (False, False)  # outside x <= 0.1 and outside x >= 0.1 + 0.4 voxel
+    assert slab not in {tuple(r) for r in uniform.cell_signs}
+    assert slab in {tuple(r) for r in fitted.cell_signs}
+    assert fitted.n_cells == 3
+    # every voxel's sign vector is that of its centre; no voxel straddles a plane
+    x = fitted_grid.centers()[:, 0]
+    assert np.array_equal(fitted.cell_signs[fitted.voxel_cell], np.stack([x <= 0.1, x >= 0.1 + 0.4 * spacing], axis=1))
+    edges = fitted_grid.edges[0]
+    assert np.isclose(edges, 0.1, rtol=0, atol=1e-12).any()
+    assert np.isclose(edges, 0.1 + 0.4 * spacing, rtol=0, atol=1e-12).any()
+    assert np.diff(edges).max() <= spacing * (1 + 1e-9)
+    # faces tile the grid's cross-section exactly: the x = 0.1 plane's faces sum to 2 x 2
+    # plus the padding
+    dom = fitted_grid.domain()
+    on_plane = np.isclose(fitted.face_centers()[:, 0], 0.1, rtol=0, atol=1e-12)
+    assert np.isclose(fitted.face_areas()[on_plane].sum(), np.prod(dom[1, 1:] - dom[0, 1:]))
+
+
+def test_knots_closer_than_the_minimum_gap_are_skipped():
+    from csgsynth.bsh.arrangement import MIN_KNOT_GAP
+
+    box = [[-1, -1, -1], [1, 1, 1]]
+    spacing = grid_for_box(box, resolution=20).spacing
+    near = 0.2 + 0.5 * MIN_KNOT_GAP * spacing
+    grid = grid_for_box(box, resolution=20, knots=[[0.2, near, 0.5], [], []])
+    edges = grid.edges[0]
+    assert np.isclose(edges, 0.2, atol=1e-12).any() and np.isclose(edges, 0.5, atol=1e-12).any()
+    assert not np.isclose(edges, near, atol=1e-12).any()
+    assert grid.knots[0] == (0.2, near, 0.5)  # kept as given: a reader applies the same rule
+
+
 def test_same_sign_vector_in_two_components_gives_two_cells():
     # inside a cylinder along x and outside a ball at its middle: two pieces, x < -1 and x > 1
     grid = grid_for_box([[-3, -1.5, -1.5], [3, 1.5, 1.5]], resolution=48)
@@ -41,7 +81,7 @@ def test_sphere_area_is_normal_corrected(resolution):
     graph = build_patches(arr, [0], [1])
     exact = 4 * math.pi * r * r
     corrected = graph.area.sum()
-    raw = len(arr.face_lo) * grid.face_area  # plain staircase face count
+    raw = arr.face_areas().sum()  # plain staircase face area
     assert abs(corrected - exact) / exact < 0.03
     assert raw / exact > 1.3  # what the correction is for (about 3/2 for a sphere)
 

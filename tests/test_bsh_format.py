@@ -30,6 +30,22 @@ def test_json_round_trip_is_identity():
     assert data["kind"] == KIND and data["version"] == VERSION
 
 
+def test_knots_survive_the_round_trip_and_fix_the_grid():
+    from csgsynth.bsh.solid import sampled_graph
+
+    # One knot that no halfspace of the file has: a reader must still put an edge there.
+    bsh = Bsh(_bsh().halfspaces, _bsh().samples, bbox=BOX, resolution=32, knots=((0.123,), (), (0.5, -0.7)))
+    again = Bsh.from_json(json.loads(bsh.dumps()))
+    assert again.knots == ((0.123,), (), (0.5, -0.7))
+    grid = sampled_graph(again).graph.arrangement.grid
+    assert np.any(np.isclose(grid.edges[0], 0.123, rtol=0, atol=1e-12))
+    assert np.any(np.isclose(grid.edges[2], -0.7, rtol=0, atol=1e-12))
+    # without knots, the file's own axis-aligned plane (z = 0.5) is one
+    plain = sampled_graph(_bsh()).graph.arrangement.grid
+    assert np.any(np.isclose(plain.edges[2], 0.5, rtol=0, atol=1e-12))
+    assert not np.any(np.isclose(plain.edges[0], 0.123, rtol=0, atol=1e-6))
+
+
 def test_save_refuses_to_overwrite(tmp_path):
     path = tmp_path / "s.bsh.json"
     _bsh().save(path)
@@ -66,6 +82,9 @@ def test_unknown_halfspace_kind_is_rejected():
         (lambda d: d["samples"][0].pop("point"), "must have 'point'"),
         (lambda d: d["halfspaces"][0]["params"].update(radius=-1), "halfspace 0: sphere radius"),
         (lambda d: d["domain"].update(bbox=[[0, 0, 0], [0, 1, 1]]), "min < max"),
+        (lambda d: d["domain"].update(knots=[[0.1], [0.2]]), "knots must be three lists"),
+        (lambda d: d["domain"].update(knots=[[0.1], ["a"], []]), "knots must be three lists"),
+        (lambda d: d["domain"].update(knots=[[float("nan")], [], []]), "finite"),
     ],
 )
 def test_bad_fields_name_the_problem(edit, message):

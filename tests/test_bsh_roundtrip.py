@@ -44,6 +44,24 @@ def test_box_with_hole_and_ball():
     assert np.array_equal(solid.labels, gen.solid.labels)
 
 
+def test_thin_plate_survives_the_round_trip():
+    # A wide plate 0.4 voxels thick on a post: on a uniform grid the plate falls between
+    # voxel centres and is lost (IoU about 0.5); with voxel edges on its planes it is exact.
+    post = Leaf(Box.from_bounds((-0.3, -0.3, -1.0), (0.3, 0.3, 0.0)))
+    box = [[-1.1, -1.1, -1.1], [1.1, 1.1, 1.1]]
+    from csgsynth.bsh.arrangement import grid_for_box
+
+    spacing = grid_for_box(box, resolution=32).spacing
+    plate = Leaf(Box.from_bounds((-1.0, -1.0, 0.0), (1.0, 1.0, 0.4 * spacing)))
+    tree = Union(post, plate)
+    gen, solid = _round_trip(tree, resolution=32, bbox=box)
+    assert gen.reproduced
+    rng = np.random.default_rng(1)
+    pts = rng.uniform((-1, -1, 0), (1, 1, 0.4 * spacing), size=(5000, 3))
+    assert solid.inside(pts).all()
+    assert _iou(tree, solid) > 0.99
+
+
 def test_separating_plane_is_dropped():
     # A plane that bounds no part of the shape (here one cutting the ball through its
     # centre, both halves kept) carries no sample and is not in the BSH.

@@ -27,8 +27,14 @@ def default_data_dir() -> Path | None:
 
 
 def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int = 1, backend: str = "sat",
-              volume_samples: int = 1_000_000, trees_dir: str | None = None) -> dict:
-    """Synthesize one benchmark model and measure it; returns a JSON-able row."""
+              volume_samples: int = 1_000_000, trees_dir: str | None = None, scheduler: str | None = None) -> dict:
+    """Synthesize one benchmark model and measure it; returns a JSON-able row.
+
+    ``scheduler``: the address of the Dask scheduler the benchmark runs on (the runner
+    passes it, see :attr:`~csgsynth.bench.runner.Task.scheduler_arg`); a large model's
+    parts then run on the same cluster (:func:`~csgsynth.synth.run.synthesize` decides
+    by its number of HAC segments) and ``cluster_parts`` counts them.
+    """
     import resource
 
     from ..csg.evaluate import node_count
@@ -51,7 +57,8 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
         mesh = trimesh.load(folder / "csg_high_res.off", process=False, force="mesh")
         row["mesh_note"] = "loaded without validation (non-manifold edges)"
     start = time.perf_counter()
-    result = synthesize(mesh, seed=seed, timeout=timeout, jobs=jobs, backend=backend, volume_samples=volume_samples)
+    result = synthesize(mesh, seed=seed, timeout=timeout, jobs=jobs, backend=backend, volume_samples=volume_samples,
+                        scheduler=scheduler)
     row["seconds"] = time.perf_counter() - start
     row.update(result.metrics)
     row["timing"] = result.info["timing"]
@@ -72,7 +79,7 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
     return row
 
 
-def benchmark_tasks(data: Path, models: list[str] | None, **options):
+def benchmark_tasks(data: Path, models: list[str] | None, *, split_parts: bool = True, **options):
     """One runner task per model folder that exists under ``data``."""
     from ..errors import InputError
     from .runner import Task
@@ -81,7 +88,8 @@ def benchmark_tasks(data: Path, models: list[str] | None, **options):
     missing = [m for m in chosen if not (data / m / "csg_high_res.off").exists()]
     if missing:
         raise InputError(f"models not found under {data}: {' '.join(missing)}")
-    return [Task(m, TASK, {"folder": str(data / m), **options}) for m in chosen]
+    arg = "scheduler" if split_parts else None  # split_parts: large models' parts go to the cluster too
+    return [Task(m, TASK, {"folder": str(data / m), **options}, scheduler_arg=arg) for m in chosen]
 
 
 def markdown_table(records: dict[str, dict]) -> str:

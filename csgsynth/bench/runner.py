@@ -5,6 +5,11 @@ memory limit; its record is appended to a :class:`ResultStore` the moment it fin
 so an interrupted run loses only the tasks in flight and a rerun skips finished keys.
 A task whose child crashes is retried once; a Dask worker that dies is retried once by
 the scheduler (``allowed-failures = 1``) and then recorded as failed, never lost.
+
+On Dask, a task may fan its own work out to the same cluster: one with a
+``scheduler_arg`` receives the scheduler's address (the InverseCSG models then send
+a large model's parts there, :mod:`csgsynth.synth.divide`); :func:`execute` and
+:func:`run_tasks` explain how that avoids a deadlock.
 """
 
 from __future__ import annotations
@@ -20,11 +25,17 @@ from .store import ResultStore
 
 @dataclass(frozen=True)
 class Task:
-    """One unit of work: ``key`` names its record, ``task`` is ``"module:function"``."""
+    """One unit of work: ``key`` names its record, ``task`` is ``"module:function"``.
+
+    ``scheduler_arg``: the keyword under which the task receives the Dask scheduler's
+    address when it runs on a Dask worker (so it can submit work of its own to the same
+    cluster); None: it takes none.
+    """
 
     key: str
     task: str
     kwargs: dict = field(default_factory=dict)
+    scheduler_arg: str | None = None
 
 
 @dataclass
@@ -37,11 +48,32 @@ class RunSummary:
 
 
 def execute(task: Task, time_limit: float | None, memory_limit_mb: float | None, retries: int = 1) -> dict:
-    """Run one task isolated, retrying a crash ``retries`` times; return its record."""
+    """Run one task isolated, retrying a crash ``retries`` times; return its record.
+
+    On a Dask worker, the task receives the scheduler's address (as the worker itself
+    reaches it) under ``task.scheduler_arg``, and its thread first leaves the worker's
+    thread pool (``distributed.secede``). The thread only waits for the child process,
+    and the child may submit parts to this same cluster and wait for them: were the
+    thread kept, every worker thread could be held by a model waiting for parts that no
+    thread is free to run, a deadlock (until the time limits kill the children).
+    Seceding gives the worker a fresh thread for the part tasks; :func:`run_tasks`
+    keeps no more tasks in flight than the cluster has threads, so the freed threads
+    go to parts, not to further models. The task does not ``rejoin`` the pool: after the
+    wait it only builds its record, and rejoining would block that until a busy thread
+    finished.
+    """
+    kwargs = task.kwargs
+    worker = _dask_worker()
+    if worker is not None:
+        from distributed import secede
+
+        if task.scheduler_arg:
+            kwargs = {**kwargs, task.scheduler_arg: worker.scheduler.address}
+        secede()
     attempts = 0
     while True:
         attempts += 1
-        outcome: Outcome = run_isolated(task.task, task.kwargs, time_limit=time_limit, memory_limit_mb=memory_limit_mb)
+        outcome: Outcome = run_isolated(task.task, kwargs, time_limit=time_limit, memory_limit_mb=memory_limit_mb)
         if outcome.status != "crashed" or attempts > retries:
             break
     record = {"model": task.key, "status": outcome.status, "attempts": attempts,
@@ -51,6 +83,18 @@ def execute(task: Task, time_limit: float | None, memory_limit_mb: float | None,
     if outcome.value:
         record.update({k: v for k, v in outcome.value.items() if k not in ("model", "status")})
     return record
+
+
+def _dask_worker():
+    """The Dask worker running this thread's task, or None (not on Dask)."""
+    try:
+        from distributed import get_worker
+    except ImportError:
+        return None
+    try:
+        return get_worker()
+    except ValueError:
+        return None
 
 
 class _Progress:
@@ -103,6 +147,12 @@ def run_tasks(tasks: list[Task], store: ResultStore, *, jobs: int = 1, scheduler
               progress: bool | None = None, rerun_failed: bool = False) -> RunSummary:
     """Run the tasks not yet finished in ``store``; append each record as it completes.
 
+    On Dask, no more tasks are submitted at a time than the cluster has threads (counted
+    anew whenever one finishes): each task secedes from its worker's thread pool while
+    it waits for its child (:func:`execute`), so without this bound the scheduler would
+    start every task at once; with it, the threads the tasks free run the parts they
+    submit themselves.
+
     Parameters
     ----------
     jobs : int
@@ -136,14 +186,29 @@ def run_tasks(tasks: list[Task], store: ResultStore, *, jobs: int = 1, scheduler
             from distributed import as_completed
 
             with _dask_client(jobs, scheduler) as client:
-                futures = {client.submit(execute, t, time_limit, memory_limit_mb, key=f"task-{t.key}",
-                                         pure=False, retries=0): t for t in todo}
-                for future in as_completed(futures):
-                    task = futures[future]
+                queue = list(todo)
+                futures: dict = {}
+
+                def launch() -> list:
+                    threads = max(1, sum(client.nthreads().values()))
+                    launched = []
+                    while queue and len(futures) < threads:
+                        t = queue.pop(0)
+                        future = client.submit(execute, t, time_limit, memory_limit_mb, key=f"task-{t.key}",
+                                               pure=False, retries=0)
+                        futures[future] = t
+                        launched.append(future)
+                    return launched
+
+                finished = as_completed(launch())
+                for future in finished:
+                    task = futures.pop(future)
                     try:
                         record(future.result())
                     except Exception as exc:  # KilledWorker after the retry, or a lost worker
                         record({"model": task.key, "status": "crashed", "error": f"{type(exc).__name__}: {exc}"[:500]})
+                    for new in launch():
+                        finished.add(new)
     finally:
         bar.close()
     summary.seconds = time.perf_counter() - start

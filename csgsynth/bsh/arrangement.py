@@ -1,13 +1,16 @@
 """A voxel arrangement of halfspace boundaries: cells and the faces between them.
 
 The paper (Du et al. 2021, 7) polygonizes every halfspace and computes a mesh
-arrangement (over 5 s for 17 halfspaces). We discretize instead: a uniform grid of
-cubic voxels over a box, each voxel labelled by the sign vector of its centre over the
+arrangement (over 5 s for 17 halfspaces). We discretize instead: a rectilinear grid
+of voxels over a box, each voxel labelled by the sign vector of its centre over the
 surfaces (as for CITs); a *cell* is a 6-connected component of voxels sharing one sign
 vector, and the arrangement's boundary patches are made of the voxel faces between
-two cells. Cells smaller than a voxel are lost, and a boundary is a staircase whose
-faces are within half a voxel of the true surface; :mod:`csgsynth.bsh.patches` turns
-the faces into patches with normal-corrected areas.
+two cells. The grid is uniform except that every plane normal to an axis gets a voxel
+edge exactly on it, so the arrangement of axis-aligned planes is exact, thin slabs
+included (most CAD models are mostly such planes). Elsewhere cells smaller than a
+voxel are lost, and a boundary is a staircase whose faces are within half a voxel of
+the true surface; :mod:`csgsynth.bsh.patches` turns the faces into patches with
+normal-corrected areas.
 
 2D is the same code with ``dims=2``: a single layer of voxels (a slab of thickness 1
 at z = 0), faces only along x and y, so a face's "area" is a length. Surfaces must then
@@ -31,49 +34,107 @@ _CHUNK = 1 << 16
 DEFAULT_RESOLUTION = 64
 # Border of empty voxels kept around the solid's box on every side, in voxels.
 PAD_VOXELS = 2
+# Knots closer than this many voxels to the previous one are skipped: a slab that thin
+# is left to the voxel approximation (its slivers of patches would cost more samples and
+# graph cuts than its volume is worth; near-duplicate detected planes make most of them).
+MIN_KNOT_GAP = 0.25
+# A plane is normal to an axis when its other normal components are below this.
+_AXIS_TOL = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
 class Grid:
-    """A uniform grid of cubic voxels.
+    """A rectilinear grid of box voxels: uniform, with extra edges on axis-aligned planes.
 
     Attributes
     ----------
-    origin : (3,) float
-        Centre of voxel ``(0, 0, 0)``.
+    edges : tuple of three (shape[a] + 1,) float arrays
+        Increasing voxel edge coordinates along each axis (in 2D, z has the single
+        layer ``-0.5 .. 0.5``).
     spacing : float
-        Edge length of a voxel.
-    shape : tuple of int
-        Voxels per axis, length 3; ``shape[2] == 1`` when ``dims == 2``.
+        The nominal voxel edge: the uniform spacing the edges fill gaps with; no
+        voxel is longer than it along any axis.
     dims : int
         2 or 3: the axes along which faces (and the domain border) exist.
+    knots : tuple of three tuples of float
+        The edge coordinates placed on purpose (on axis-aligned planes), per axis;
+        with the box, the resolution and ``dims`` they fix the grid.
     """
 
-    origin: np.ndarray
+    edges: tuple[np.ndarray, np.ndarray, np.ndarray]
     spacing: float
-    shape: tuple[int, int, int]
     dims: int
+    knots: tuple[tuple[float, ...], ...] = ((), (), ())
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """Voxels per axis, length 3; ``shape[2] == 1`` when ``dims == 2``."""
+        return tuple(len(e) - 1 for e in self.edges)
 
     @property
     def size(self) -> int:
         return int(np.prod(self.shape))
 
     @property
-    def face_area(self) -> float:
-        """Area of one voxel face (a length in 2D: the slab has thickness 1)."""
-        return self.spacing ** 2 if self.dims == 3 else self.spacing
+    def mids(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Voxel centre coordinates along each axis."""
+        return tuple((e[1:] + e[:-1]) / 2 for e in self.edges)
+
+    @property
+    def widths(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Voxel lengths along each axis."""
+        return tuple(np.diff(e) for e in self.edges)
+
+    def ijk(self, voxels) -> np.ndarray:
+        """``(n, 3)`` integer coordinates of the flat voxel indices."""
+        return np.stack(np.unravel_index(np.asarray(voxels), self.shape), axis=1).reshape(-1, 3)
 
     def centers(self, voxels: np.ndarray | None = None) -> np.ndarray:
         """``(n, 3)`` centres of the flat voxel indices ``voxels`` (default all)."""
         if voxels is None:
             voxels = np.arange(self.size)
-        ijk = np.stack(np.unravel_index(np.asarray(voxels), self.shape), axis=1)
-        return self.origin + ijk * self.spacing
+        ijk = self.ijk(voxels)
+        mids = self.mids
+        return np.stack([mids[a][ijk[:, a]] for a in range(3)], axis=1)
+
+    def face_centers(self, lo: np.ndarray, axis: np.ndarray) -> np.ndarray:
+        """``(n, 3)`` centres of the faces between voxel ``lo`` and its next along ``axis``."""
+        out = self.centers(lo)
+        ijk = self.ijk(lo)
+        axis = np.broadcast_to(np.asarray(axis), (len(out),))
+        for a in range(self.dims):
+            rows = np.nonzero(axis == a)[0]
+            out[rows, a] = self.edges[a][ijk[rows, a] + 1]
+        return out
+
+    def face_areas(self, lo: np.ndarray, axis: np.ndarray) -> np.ndarray:
+        """``(n,)`` areas of those faces (lengths in 2D: the slab has thickness 1)."""
+        ijk = self.ijk(lo)
+        axis = np.broadcast_to(np.asarray(axis), (len(ijk),))
+        widths = self.widths
+        w = np.stack([widths[a][ijk[:, a]] if a < self.dims else np.ones(len(ijk)) for a in range(3)], axis=1)
+        w[np.arange(len(ijk)), axis] = 1.0
+        return np.prod(w, axis=1)
+
+    def steps(self, lo: np.ndarray, axis: np.ndarray) -> np.ndarray:
+        """``(n,)`` distances between the centres of voxel ``lo`` and its next along ``axis``."""
+        ijk = self.ijk(lo)
+        axis = np.broadcast_to(np.asarray(axis), (len(ijk),))
+        mids = self.mids
+        out = np.empty(len(ijk))
+        for a in range(self.dims):
+            rows = np.nonzero(axis == a)[0]
+            out[rows] = mids[a][ijk[rows, a] + 1] - mids[a][ijk[rows, a]]
+        return out
+
+    def domain(self) -> np.ndarray:
+        """``(2, 3)`` box the voxels fill."""
+        return np.array([[e[0] for e in self.edges], [e[-1] for e in self.edges]], dtype=float)
 
     def voxel_of(self, points: np.ndarray) -> np.ndarray:
         """``(n,)`` flat index of the voxel holding each point, -1 outside the grid."""
-        pts = np.asarray(points, dtype=float)
-        ijk = np.floor((pts - self.origin) / self.spacing + 0.5).astype(np.int64)
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        ijk = np.stack([np.searchsorted(self.edges[a], pts[:, a], side="right") - 1 for a in range(3)], axis=1)
         if self.dims == 2:
             ijk[:, 2] = 0
         ok = np.all((ijk >= 0) & (ijk < np.asarray(self.shape)), axis=1)
@@ -82,22 +143,64 @@ class Grid:
         return flat
 
     def to_json(self) -> dict:
-        return {"origin": self.origin.tolist(), "spacing": self.spacing, "shape": list(self.shape), "dims": self.dims}
+        return {"edges": [e.tolist() for e in self.edges], "spacing": self.spacing, "dims": self.dims}
 
 
-def grid_for_box(bbox, resolution: int = DEFAULT_RESOLUTION, dims: int = 3) -> Grid:
-    """The grid of cubic voxels over ``bbox``, padded by :data:`PAD_VOXELS` on every side.
+def axis_plane_coordinates(surfaces, dims: int = 3) -> list[np.ndarray]:
+    """Per axis, the sorted coordinates of the planes among ``surfaces`` normal to it."""
+    out = []
+    for a in range(3):
+        coords = []
+        if a < dims:
+            for s in surfaces:
+                if isinstance(s, Plane):
+                    n = np.asarray(s.normal)
+                    if abs(abs(n[a]) - 1.0) <= _AXIS_TOL and np.all(np.abs(np.delete(n, a)) <= _AXIS_TOL):
+                        coords.append(s.offset / n[a])
+        out.append(np.unique(np.asarray(coords, dtype=float)))
+    return out
+
+
+def _fill(lo: float, hi: float, knots: np.ndarray, spacing: float) -> np.ndarray:
+    """Edges from ``lo`` to ``hi`` through the knots inside, no gap above ``spacing``.
+
+    A knot closer than ``MIN_KNOT_GAP * spacing`` to the previous edge kept is
+    skipped (``knots`` sorted).
+    """
+    gap = MIN_KNOT_GAP * spacing
+    stops = [lo]
+    for k in knots[(knots > lo + gap) & (knots < hi - gap)]:
+        if k - stops[-1] >= gap:
+            stops.append(float(k))
+    stops = np.asarray(stops + [hi])
+    parts = [np.array([lo])]
+    for a, b in zip(stops[:-1], stops[1:]):
+        n = max(1, int(np.ceil((b - a) / spacing - 1e-9)))
+        parts.append(np.linspace(a, b, n + 1)[1:])
+    return np.concatenate(parts)
+
+
+def grid_for_box(bbox, resolution: int = DEFAULT_RESOLUTION, dims: int = 3, surfaces=(), knots=None) -> Grid:
+    """The grid over ``bbox``, padded by :data:`PAD_VOXELS` on every side.
 
     Parameters
     ----------
     bbox : (2, 3) float
         The box the solid lies in (min corner, max corner); z is ignored in 2D.
     resolution : int
-        The grid has about as many voxels as a cube of ``resolution`` voxels per side
-        (at least 8), spread over the box's shape: a cubic box gets ``resolution``
-        per side, a flat one finer voxels (at most ``4 * resolution`` on its longest side).
+        The uniform spacing gives about as many voxels as a cube of ``resolution``
+        voxels per side (at least 8), spread over the box's shape: a cubic box gets
+        ``resolution`` per side, a flat one finer voxels (at most ``4 * resolution``
+        on its longest side).
     dims : int
         2 or 3.
+    surfaces : sequence of Surface
+        Every plane normal to an axis puts a voxel edge exactly on itself, so the
+        cells of axis-aligned planes are exact however thin (a slab thinner than a
+        voxel gets its own layer of voxels); the gaps between are filled uniformly.
+    knots : sequence of three sequences of float, optional
+        Edge coordinates per axis to use instead of those of ``surfaces`` (a BSH file
+        stores its generator's, so a reader rebuilds the same grid).
     """
     box = np.asarray(bbox, dtype=float)
     if box.shape != (2, 3) or not np.all(np.isfinite(box)) or np.any(box[1, :dims] <= box[0, :dims]):
@@ -113,12 +216,25 @@ def grid_for_box(bbox, resolution: int = DEFAULT_RESOLUTION, dims: int = 3) -> G
     spacing = max(by_count, float(extent.max()) / (4 * int(resolution)))
     counts = np.ceil(extent / spacing - 1e-9).astype(int) + 2 * PAD_VOXELS
     mid = (box[0] + box[1]) / 2
-    shape = tuple(int(c) for c in counts) + ((1,) if dims == 2 else ())
-    origin = mid.copy()
-    origin[:dims] = mid[:dims] - (counts - 1) * spacing / 2
+    if knots is None:
+        knots = axis_plane_coordinates(surfaces, dims)
+    elif len(knots) != 3:
+        raise InputError(f"knots must give three lists of coordinates (x, y, z), got {len(knots)}")
+    edges, used = [], []
+    for a in range(3):
+        values = np.unique(np.asarray(knots[a], dtype=float).reshape(-1))
+        if not np.all(np.isfinite(values)):
+            raise InputError(f"knots along axis {a} must be finite numbers")
+        if a >= dims:
+            used.append(())
+            continue
+        half = counts[a] * spacing / 2
+        lo, hi = mid[a] - half, mid[a] + half
+        edges.append(_fill(lo, hi, values, spacing))
+        used.append(tuple(float(v) for v in values if lo < v < hi))
     if dims == 2:
-        origin[2] = 0.0
-    return Grid(origin=origin, spacing=spacing, shape=shape, dims=dims)
+        edges.append(np.array([-0.5, 0.5]))
+    return Grid(edges=tuple(edges), spacing=spacing, dims=dims, knots=tuple(used))
 
 
 def check_planar(surfaces) -> None:
@@ -178,7 +294,12 @@ class Arrangement:
     def face_centers(self, faces: np.ndarray | None = None) -> np.ndarray:
         """``(n, 3)`` centres of the faces (default all)."""
         sel = slice(None) if faces is None else faces
-        return (self.grid.centers(self.face_lo[sel]) + self.grid.centers(self.face_hi[sel])) / 2
+        return self.grid.face_centers(self.face_lo[sel], self.face_axis[sel])
+
+    def face_areas(self, faces: np.ndarray | None = None) -> np.ndarray:
+        """``(n,)`` areas of the faces (default all; lengths in 2D)."""
+        sel = slice(None) if faces is None else faces
+        return self.grid.face_areas(self.face_lo[sel], self.face_axis[sel])
 
 
 def voxel_signs(surfaces, grid: Grid) -> np.ndarray:
@@ -280,6 +401,7 @@ __all__ = [
     "PAD_VOXELS",
     "Grid",
     "grid_for_box",
+    "axis_plane_coordinates",
     "check_planar",
     "Arrangement",
     "voxel_signs",

@@ -242,9 +242,11 @@ def extract(
         Patches marked for removal in the first state (the paper starts from none;
         sample generation warm-starts from the previous extraction).
     max_cuts : int, optional
-        Stop expanding once this many graph cuts are spent (sample generation's
-        budget); the search is deterministic, so a search that ends within the budget
-        gives the same state as one without it.
+        Graph cuts at most (sample generation's budget): the search stops at the state
+        it was expanding when the budget ran out, within a step too (one step of a
+        large arrangement can evaluate thousands of children). The search is
+        deterministic, so a search that ends within the budget gives the same state as
+        one without it.
 
     Returns
     -------
@@ -260,6 +262,8 @@ def extract(
     counter = {"cuts": 0}
 
     def state(removed: frozenset) -> _State:
+        if max_cuts is not None and counter["cuts"] >= max_cuts and counter["cuts"]:
+            raise _OutOfCuts
         counter["cuts"] += 1
         labels = _min_cut(model, graph, removed)
         on_b = boundary_of(graph, labels)
@@ -279,14 +283,17 @@ def extract(
             break
         steps += 1
         children = [extra for extra in _removable_sets(graph, current.on_boundary, found) if not extra <= current.removed]
-        if beam_width == 1:
-            queue = _lazy_best(children, current.removed, bounds, seen, state)
-            continue
-        for extra in children:
-            child = current.removed | extra
-            if child not in seen:
-                seen.add(child)
-                queue.append(state(child))
+        try:
+            if beam_width == 1:
+                queue = _lazy_best(children, current.removed, bounds, seen, state)
+                continue
+            for extra in children:
+                child = current.removed | extra
+                if child not in seen:
+                    seen.add(child)
+                    queue.append(state(child))
+        except _OutOfCuts:  # the budget ran out within this step: its parent is the answer
+            break
         queue.sort(key=lambda item: item.key)
         del queue[beam_width:]
     on_b = current.on_boundary
@@ -295,6 +302,10 @@ def extract(
     return Extraction(
         current.labels, on_b, missing, float(graph.area[on_b].sum()), not found, current.removed, counter["cuts"], steps
     )
+
+
+class _OutOfCuts(Exception):
+    """The graph-cut budget of an :func:`extract` call is spent."""
 
 
 @dataclass(frozen=True, eq=False)

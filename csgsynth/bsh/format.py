@@ -5,12 +5,15 @@ names its halfspace and an *orientation*: ``+1`` when the solid lies on the surf
 inside (``f <= 0``) next to the sample, ``-1`` when it lies outside (a hole). All
 samples of one halfspace must agree (the paper's halfspaces are oriented); a surface
 used both ways is listed twice. The domain (box, grid resolution, 2 or 3
-dimensions) fixes the discrete arrangement the shape is extracted on.
+dimensions, and the grid's knots: coordinates per axis where voxel edges are placed,
+by default those of the file's axis-aligned planes) fixes the discrete arrangement the
+shape is extracted on.
 
 File layout::
 
     {"kind": "csgsynth.bsh", "version": 1, "dims": 3,
-     "domain": {"bbox": [[x0, y0, z0], [x1, y1, z1]], "resolution": 64},
+     "domain": {"bbox": [[x0, y0, z0], [x1, y1, z1]], "resolution": 64,
+                "knots": [[x, ...], [y, ...], [z, ...]]},
      "halfspaces": [{"kind": "plane", "params": {"normal": [...], "offset": ...}}, ...],
      "samples": [{"point": [x, y, z], "halfspace": 0, "orientation": 1}, ...]}
 """
@@ -66,6 +69,9 @@ class Bsh:
         Grid size: about ``resolution ** dims`` voxels (see ``arrangement.grid_for_box``).
     dims : int
         2 (z-invariant halfspaces, samples at z = 0) or 3.
+    knots : tuple of three tuples of float, optional
+        Voxel edge coordinates per axis (``arrangement.grid_for_box``); None: at the
+        axis-aligned planes among the sampled halfspaces.
     """
 
     halfspaces: tuple[Surface, ...]
@@ -73,6 +79,7 @@ class Bsh:
     bbox: np.ndarray
     resolution: int = DEFAULT_RESOLUTION
     dims: int = 3
+    knots: tuple | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "halfspaces", tuple(self.halfspaces))
@@ -81,6 +88,14 @@ class Bsh:
         if box.shape != (2, 3) or not np.all(np.isfinite(box)) or np.any(box[1, : self.dims] <= box[0, : self.dims]):
             raise InputError(f"BSH domain box must be (2, 3) with min < max, got {np.asarray(self.bbox).tolist()}")
         object.__setattr__(self, "bbox", box)
+        if self.knots is not None:
+            try:
+                knots = tuple(tuple(float(v) for v in axis) for axis in self.knots)
+            except (TypeError, ValueError):
+                raise InputError(f"BSH knots must be three lists of numbers, got {self.knots!r}") from None
+            if len(knots) != 3 or not all(np.all(np.isfinite(axis)) for axis in knots):
+                raise InputError(f"BSH knots must be three lists of finite numbers (x, y, z), got {self.knots!r}")
+            object.__setattr__(self, "knots", knots)
         if self.dims not in (2, 3):
             raise InputError(f"BSH dims must be 2 or 3, got {self.dims!r}")
         for i, h in enumerate(self.halfspaces):
@@ -124,7 +139,8 @@ class Bsh:
             "kind": KIND,
             "version": VERSION,
             "dims": self.dims,
-            "domain": {"bbox": self.bbox.tolist(), "resolution": self.resolution},
+            "domain": {"bbox": self.bbox.tolist(), "resolution": self.resolution}
+            | ({} if self.knots is None else {"knots": [list(axis) for axis in self.knots]}),
             "halfspaces": [{"kind": h.kind, "params": h.params()} for h in self.halfspaces],
             "samples": [
                 {"point": list(s.point), "halfspace": s.halfspace, "orientation": s.orientation} for s in self.samples
@@ -166,6 +182,7 @@ class Bsh:
             bbox=np.asarray(_field(domain, "bbox", list), dtype=float),
             resolution=resolution,
             dims=data.get("dims", 3),
+            knots=domain.get("knots"),
         )
 
     def dumps(self) -> str:

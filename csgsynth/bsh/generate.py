@@ -35,8 +35,14 @@ BOX_MARGIN = 0.03
 _CHUNK = 1 << 16
 # Graph cuts spent adding one sample per iteration before adding one per missed patch.
 DEFAULT_CUT_BUDGET = 400
+# ... but no more than this many patch-cuts (graph cuts times patches: 400 cuts up to
+# 10,000 patches, 66 on model 068's 60,000), and at least MIN_CUT_BUDGET cuts.
+CUT_WORK = 4_000_000
+MIN_CUT_BUDGET = 20
 # After this many budgets, every sample-free target patch gets a sample at once.
 DENSE_FACTOR = 4
+# Generations at most: a rerun drops the halfspaces the previous one could not sample.
+_ROUNDS = 3
 # Faces tried per component or patch before giving up on placing its sample.
 _TRIES = 8
 
@@ -180,62 +186,17 @@ class _Placer:
         return None
 
 
-def bsh_from_tree(
-    tree,
-    *,
-    resolution: int = DEFAULT_RESOLUTION,
-    dims: int = 3,
-    bbox=None,
-    beam_width: int = 1,
-    max_iterations: int | None = None,
-    cut_budget: int | None = DEFAULT_CUT_BUDGET,
-) -> Generation:
-    """Generate a BSH whose extraction reproduces ``tree`` on the voxel arrangement.
+def _generate(oriented, surfaces, grid, all_signs, truth, box, resolution, dims, beam_width, max_iterations,
+              cut_budget, last):
+    """Samples for the oriented halfspaces ``oriented`` (``(column, sense)`` into ``surfaces``).
 
-    Parameters
-    ----------
-    tree : Node
-    resolution : int
-        Grid size: about ``resolution ** dims`` voxels (see ``arrangement.grid_for_box``).
-    dims : int
-        3, or 2 for a tree of z-invariant halfspaces (lines and circles in z = 0).
-    bbox : (2, 3) float, optional
-        Domain; default the tree's bounds plus :data:`BOX_MARGIN`.
-    beam_width : int
-        K of the beam search.
-    max_iterations : int, optional
-        Extractions at most; default the number of target patches plus one.
-    cut_budget : int or None
-        Graph cuts the paper's one-sample-per-iteration loop may spend; after that
-        every iteration adds a sample to *every* missed sample-free patch (more
-        samples, far fewer extractions), and after ``DENSE_FACTOR`` budgets every
-        sample-free target patch gets one. None: no budget (the paper's algorithm).
-
-    Returns
-    -------
-    Generation
+    Returns ``(Generation, oriented)``, or ``(None, sampled)`` when some halfspaces got
+    no sample and ``last`` is false: ``sampled`` are those that did.
     """
-    if bbox is None:
-        box = tree_bounds(tree)
-        if box is None or not np.all(np.isfinite(box)):
-            raise InputError("the tree is unbounded (or empty): pass a domain box")
-        box = np.asarray(box, dtype=float)
-        margin = BOX_MARGIN * float((box[1, :dims] - box[0, :dims]).max())
-        box = box + np.array([[-margin], [margin]])
-        if dims == 2:
-            box[:, 2] = 0.0
-    else:
-        box = np.asarray(bbox, dtype=float)
-    grid = grid_for_box(box, resolution, dims)
-    surfaces = tree_surfaces(tree)
-    truth = _voxel_labels(tree, grid)
-    signs = voxel_signs(surfaces, grid)
-    full = build_arrangement(surfaces, grid, signs)
-    full_labels = np.bincount(full.voxel_cell, weights=truth, minlength=full.n_cells) * 2 > full.cell_voxels
-    oriented = _boundary_halfspaces(full, full_labels)
     columns = sorted({c for c, _ in oriented})
     new_col = {c: i for i, c in enumerate(columns)}
-    arr = build_arrangement([surfaces[c] for c in columns], grid, signs[:, columns])
+    kept = [surfaces[c] for c in columns]
+    arr = build_arrangement(kept, grid, all_signs[:, columns])
     graph = build_patches(arr, [new_col[c] for c, _ in oriented], [s for _, s in oriented])
     votes = np.bincount(arr.voxel_cell, weights=truth, minlength=arr.n_cells)
     target = votes * 2 > arr.cell_voxels
@@ -272,6 +233,13 @@ def bsh_from_tree(
             sample_patch.append(placed[1])
             sample_hs.append(h)
 
+    if cut_budget is not None:  # a cut costs about its graph's size: bound the work, not the count
+        cut_budget = max(MIN_CUT_BUDGET, min(int(cut_budget), CUT_WORK // max(graph.n_patches, 1)))
+    if len(set(sample_hs)) < graph.n_halfspaces and not last:
+        # A halfspace none of whose components takes a sample (all of them junctions, or
+        # too thin to place one) is dropped now, before any graph cut is spent on it.
+        return None, [oriented[h] for h in sorted(set(sample_hs))]
+
     # 3. add samples on the largest missed sample-free patch until reproduced.
     patch_depth = _interior_order(graph, np.where(owned_face, face_patch, -1))
     limit = int(target_b.sum()) + 1 if max_iterations is None else int(max_iterations)
@@ -303,7 +271,7 @@ def bsh_from_tree(
                 warm = frozenset()
                 continue
             break
-        batch = cut_budget is not None and cuts > cut_budget
+        batch = cut_budget is not None and cuts >= cut_budget
         added = 0
         order = np.argsort(-np.where(missed, graph.area, -np.inf), kind="stable")
         for p in order[: int(missed.sum())]:
@@ -320,14 +288,18 @@ def bsh_from_tree(
         if not added:
             break
 
-    # Keep the sampled halfspaces only: the file's arrangement is built from them.
+    # Keep the sampled halfspaces only: the file's arrangement is built from them. When
+    # some got no sample, their cells merge there, so the whole generation is redone on
+    # the sampled ones: what was checked is then what a reader extracts.
     used = sorted(set(sample_hs))
+    if len(used) < graph.n_halfspaces and not last:
+        return None, [oriented[h] for h in used]
     index_of = {h: i for i, h in enumerate(used)}
     halfspaces = tuple(arr.surfaces[graph.halfspace_column[h]] for h in used)
     samples = tuple(
         Sample(tuple(float(x) for x in p), index_of[h], int(graph.halfspace_sense[h])) for p, h in zip(points, sample_hs)
     )
-    bsh = Bsh(halfspaces=halfspaces, samples=samples, bbox=box, resolution=resolution, dims=dims)
+    bsh = Bsh(halfspaces=halfspaces, samples=samples, bbox=box, resolution=resolution, dims=dims, knots=grid.knots)
     return Generation(
         bsh=bsh,
         solid=BshSolid(graph, result.labels, result) if len(used) == graph.n_halfspaces else extract_bsh(bsh, beam_width=beam_width),
@@ -338,7 +310,69 @@ def bsh_from_tree(
         iterations=iterations,
         violations=violations,
         impure_voxels=impure,
-    )
+    ), oriented
+
+
+def bsh_from_tree(
+    tree,
+    *,
+    resolution: int = DEFAULT_RESOLUTION,
+    dims: int = 3,
+    bbox=None,
+    beam_width: int = 1,
+    max_iterations: int | None = None,
+    cut_budget: int | None = DEFAULT_CUT_BUDGET,
+) -> Generation:
+    """Generate a BSH whose extraction reproduces ``tree`` on the voxel arrangement.
+
+    Parameters
+    ----------
+    tree : Node
+    resolution : int
+        Grid size: about ``resolution ** dims`` voxels (see ``arrangement.grid_for_box``).
+    dims : int
+        3, or 2 for a tree of z-invariant halfspaces (lines and circles in z = 0).
+    bbox : (2, 3) float, optional
+        Domain; default the tree's bounds plus :data:`BOX_MARGIN`.
+    beam_width : int
+        K of the beam search.
+    max_iterations : int, optional
+        Extractions at most; default the number of target patches plus one.
+    cut_budget : int or None
+        Graph cuts the paper's one-sample-per-iteration loop may spend (fewer on a large
+        patch graph: at most :data:`CUT_WORK` divided by its patches); after that
+        every iteration adds a sample to *every* missed sample-free patch (more
+        samples, far fewer extractions), and after ``DENSE_FACTOR`` budgets every
+        sample-free target patch gets one. None: no budget (the paper's algorithm).
+
+    Returns
+    -------
+    Generation
+    """
+    if bbox is None:
+        box = tree_bounds(tree)
+        if box is None or not np.all(np.isfinite(box)):
+            raise InputError("the tree is unbounded (or empty): pass a domain box")
+        box = np.asarray(box, dtype=float)
+        margin = BOX_MARGIN * float((box[1, :dims] - box[0, :dims]).max())
+        box = box + np.array([[-margin], [margin]])
+        if dims == 2:
+            box[:, 2] = 0.0
+    else:
+        box = np.asarray(bbox, dtype=float)
+    surfaces = tree_surfaces(tree)
+    grid = grid_for_box(box, resolution, dims, surfaces)
+    truth = _voxel_labels(tree, grid)
+    signs = voxel_signs(surfaces, grid)
+    full = build_arrangement(surfaces, grid, signs)
+    full_labels = np.bincount(full.voxel_cell, weights=truth, minlength=full.n_cells) * 2 > full.cell_voxels
+    oriented = _boundary_halfspaces(full, full_labels)
+    for round_ in range(_ROUNDS):
+        generation, oriented = _generate(oriented, surfaces, grid, signs, truth, box, resolution, dims, beam_width,
+                                         max_iterations, cut_budget, last=round_ == _ROUNDS - 1)
+        if generation is not None:
+            return generation
+    raise AssertionError("unreachable: the last round returns")  # pragma: no cover
 
 
 __all__ = ["BOX_MARGIN", "Generation", "bsh_from_tree"]

@@ -264,8 +264,8 @@ def _patch_areas(arr: Arrangement, face_patch: np.ndarray, candidates: np.ndarra
     """Normal-corrected area of every patch: each face weighted by ``|n . axis|``.
 
     The normal is that of the candidate surface nearest the face centre; ``f`` is a
-    distance for every surface kind, so ``(f(hi) - f(lo)) / spacing`` is the normal's
-    component along the face's axis.
+    distance for every surface kind, so ``(f(hi) - f(lo))`` over the distance between the
+    two voxel centres is the normal's component along the face's axis.
     """
     grid = arr.grid
     area = np.zeros(n)
@@ -281,6 +281,7 @@ def _patch_areas(arr: Arrangement, face_patch: np.ndarray, candidates: np.ndarra
         lo_pts = grid.centers(arr.face_lo[faces])
         hi_pts = grid.centers(arr.face_hi[faces])
         weight = np.ones(len(faces))
+        steps = grid.steps(arr.face_lo[faces], arr.face_axis[faces])
         for h in np.unique(np.nonzero(cand)[1]):
             rows = np.nonzero(cand[:, h])[0]
             surface = arr.surfaces[column[h]]
@@ -289,9 +290,9 @@ def _patch_areas(arr: Arrangement, face_patch: np.ndarray, candidates: np.ndarra
             rows = rows[closer]
             best[rows] = h
             best_dist[rows] = dist[closer]
-            slope = np.abs(surface.f(hi_pts[rows]) - surface.f(lo_pts[rows])) / grid.spacing
+            slope = np.abs(surface.f(hi_pts[rows]) - surface.f(lo_pts[rows])) / steps[rows]
             weight[rows] = np.clip(slope, 0.0, 1.0)
-        np.add.at(area, patch[faces], weight * grid.face_area)
+        np.add.at(area, patch[faces], weight * arr.face_areas(faces))
     return area
 
 

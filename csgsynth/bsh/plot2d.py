@@ -41,10 +41,7 @@ def plot_bsh(bsh: Bsh, solid: BshSolid | None = None, *, ax=None, title: str | N
     if solid is not None:
         grid = solid.arrangement.grid
         occupied = solid.labels[solid.arrangement.voxel_cell].reshape(grid.shape)[:, :, 0]
-        x0, y0 = grid.origin[:2] - grid.spacing / 2
-        x1 = x0 + grid.shape[0] * grid.spacing
-        y1 = y0 + grid.shape[1] * grid.spacing
-        ax.imshow(occupied.T, origin="lower", extent=(x0, x1, y0, y1), cmap="Greys", vmin=0, vmax=2.5, interpolation="nearest")
+        ax.pcolormesh(grid.edges[0], grid.edges[1], occupied.T, cmap="Greys", vmin=0, vmax=2.5, shading="flat")
     diag = float(np.linalg.norm(hi - lo))
     for i, h in enumerate(bsh.halfspaces):
         color = _COLORS[i % len(_COLORS)]

@@ -85,12 +85,7 @@ class BshSolid:
 
     def domain(self) -> np.ndarray:
         """``(2, 3)`` box of the voxel grid (z from -0.5 to 0.5 in 2D)."""
-        grid = self.arrangement.grid
-        low = grid.origin - grid.spacing / 2
-        high = grid.origin + (np.asarray(grid.shape) - 0.5) * grid.spacing
-        if grid.dims == 2:
-            low[2], high[2] = -0.5, 0.5
-        return np.array([low, high])
+        return self.arrangement.grid.domain()
 
     def inside_cells(self) -> np.ndarray:
         return np.nonzero(self.labels)[0]
@@ -148,10 +143,12 @@ class BshSolid:
         used, inverse = np.unique(quads, return_inverse=True)
         quads = inverse.reshape(-1, 4)
         ijk = np.stack(np.unravel_index(used, corner_shape), axis=1).astype(float)
-        # Corner (1, 1, 1) of the padded lattice is the low corner of voxel (0, 0, 0).
-        vertices = grid.origin - grid.spacing / 2 + (ijk - 1) * grid.spacing
-        if grid.dims == 2:
-            vertices[:, 2] = ijk[:, 2] - 1.5
+        # Corner (1, 1, 1) of the padded lattice is the low corner of voxel (0, 0, 0);
+        # corners of the padding itself are never used by a face.
+        corner = ijk.astype(np.int64) - 1
+        vertices = np.stack(
+            [grid.edges[a][np.clip(corner[:, a], 0, len(grid.edges[a]) - 1)] for a in range(3)], axis=1
+        )
         triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
         return trimesh.Trimesh(vertices=vertices, faces=triangles, process=False)
 
@@ -229,7 +226,7 @@ def locate_samples(graph: PatchGraph, points: np.ndarray, halfspaces: np.ndarray
 def sampled_graph(bsh: Bsh) -> SampledGraph:
     """Arrangement, patches and sample locations of ``bsh``."""
     surfaces, column, sense, halfspace_of = oriented_halfspaces(bsh)
-    grid = grid_for_box(bsh.bbox, bsh.resolution, bsh.dims)
+    grid = grid_for_box(bsh.bbox, bsh.resolution, bsh.dims, surfaces, knots=bsh.knots)
     arr = build_arrangement(surfaces, grid)
     graph = build_patches(arr, column, sense)
     points = np.array([s.point for s in bsh.samples], dtype=float).reshape(-1, 3)

@@ -23,6 +23,11 @@ def register(subparsers) -> None:
     parser.add_argument("--backend", default="sat", help="synthesis backend")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--volume-samples", type=int, default=1_000_000)
+    split = parser.add_mutually_exclusive_group()
+    split.add_argument("--split-parts", dest="split_parts", action="store_true", default=None,
+                       help="send a large model's parts to the cluster too (default with --scheduler)")
+    split.add_argument("--no-split-parts", dest="split_parts", action="store_false",
+                       help="one task per model only (default for a LocalCluster of --jobs workers)")
     parser.add_argument("--rerun-failed", action="store_true", help="also rerun models whose last record failed")
     parser.set_defaults(func=run)
 
@@ -40,8 +45,12 @@ def run(args) -> int:
     results = Path(args.results)
     if not results.parent.is_dir():
         raise InputError(f"results directory does not exist: {results.parent}")
+    # On a LocalCluster of --jobs workers (one per core) every worker already runs a
+    # model, so parts sent to it only compete for the same cores: off by default there.
+    split_parts = bool(args.scheduler) if args.split_parts is None else args.split_parts
     tasks = benchmark_tasks(data, args.models, seed=args.seed, timeout=args.timeout, backend=args.backend,
-                            volume_samples=args.volume_samples, trees_dir=str(results.parent / "trees"))
+                            volume_samples=args.volume_samples, trees_dir=str(results.parent / "trees"),
+                            split_parts=split_parts)
     store = ResultStore(results)
     start = time.perf_counter()
     summary = run_tasks(tasks, store, jobs=args.jobs, scheduler=args.scheduler, time_limit=args.task_time_limit,

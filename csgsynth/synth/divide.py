@@ -6,8 +6,9 @@ so the union of the part trees is valid. The first part is all positives; a part
 whose CEGIS attempt fails in its time budget is split in two (groups of whole HAC
 segments first, then halves of one segment's CITs, along the principal axis); a
 single CIT, or an exhausted deadline, falls back to Algorithm 1. Attempts run in
-parallel processes; each is deterministic given its inputs and the results are
-combined in part order, so ``jobs`` does not change the answer (unless a time limit
+parallel processes, or as tasks on a Dask cluster (``DivideOptions.scheduler``); each
+is deterministic given its inputs and the results are combined in part order, so
+neither ``jobs`` nor where the parts run changes the answer (unless a time limit
 strikes, which depends on the machine).
 
 Literal restriction (to keep encodings small, since each extra literal and leaf
@@ -25,10 +26,14 @@ set, not over all literals, and ``optimal`` in a record means exactly that.
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+import uuid
+import warnings
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -50,7 +55,7 @@ class DivideOptions:
     backend : str
         ``"sat"`` or ``"smt"``.
     jobs : int
-        Worker processes (1: in this process).
+        Worker processes (1: in this process); unused with ``scheduler``.
     attempt_time : float
         Seconds one CEGIS attempt on one (sub)segment may take before it is split.
     size_time : float or None
@@ -59,7 +64,9 @@ class DivideOptions:
     max_leaves : int
         Largest template tried (the paper's Sketch setup allows 32 nodes, 16 leaves).
     deadline : float or None
-        Wall-clock time (``time.time()``) after which unfinished parts fall back.
+        Wall-clock time (``time.time()``) after which unfinished parts fall back; on a
+        Dask cluster a part still unfinished ``attempt_time`` seconds after it is
+        abandoned and falls back.
     seed : int
     neighbourhood : float
         Growth of a segment's box, in units of its diagonal, when choosing literals.
@@ -72,6 +79,12 @@ class DivideOptions:
         (such attempts almost always run out of budget: measured on model 145, every
         attempt on a part of more than 44 positives failed, and on model 068 the
         greedy covers of the big parts cost more than all the solving).
+    scheduler : str or None
+        Address of a Dask scheduler (``tcp://host:port``): the parts run as tasks on
+        its cluster, the shared state scattered to every worker once. If it cannot be
+        reached within 30 s, or has no workers, the parts run here as without it (with
+        a warning). ``deadline`` is read on the workers' clocks, which must agree with
+        this one (one host, or synchronized clocks).
     """
 
     backend: str = "sat"
@@ -85,6 +98,7 @@ class DivideOptions:
     max_part: int = 48
     attempt_conflicts: int | None = None
     size_conflicts: int | None = None
+    scheduler: str | None = None
 
 
 @dataclass(frozen=True)
@@ -95,7 +109,9 @@ class SegmentRecord:
     ``solved``, ``fallback`` (Algorithm 1: budget gone, single CIT that failed, or
     worker crash; ``reason`` says which) or ``split``. ``used``: the part's tree is
     in the final union (a split part is used when its own greedy Algorithm-1 cover
-    is smaller than the union of its halves' trees).
+    is smaller than the union of its halves' trees). ``worker``: the address of the
+    Dask worker that made the attempt (empty when it ran in this process or a local
+    process pool, or fell back here after a crash).
     """
 
     segment: int
@@ -111,18 +127,28 @@ class SegmentRecord:
     seconds: float
     reason: str = ""
     used: bool = False
+    worker: str = ""
 
     def to_json(self) -> dict:
         return asdict(self)
 
 
-# The literal matrix is sent to each worker once, not once per segment.
-_STATE: dict = {}
+# The shared state of a run (literal matrix, problem, options) is sent to each worker
+# once, not once per part. Thread-local: a Dask worker with several threads may run
+# parts of different models at the same time.
+_LOCAL = threading.local()
+
+# Seconds to wait for the Dask scheduler, or for its workers (as the benchmark runner's client).
+_CONNECT_TIMEOUT = 30.0
 
 
-def _init_worker(state: dict) -> None:
-    _STATE.clear()
-    _STATE.update(state)
+def _state() -> dict:
+    return _LOCAL.state
+
+
+def _init_worker(state: dict | None) -> None:
+    """Install ``state`` for this thread's attempts (None: remove it)."""
+    _LOCAL.state = state
 
 
 def segment_groups(problem: Problem) -> dict[int, np.ndarray]:
@@ -145,8 +171,9 @@ def divide_and_conquer(problem: Problem, literals: Literals, options: DivideOpti
     that fails is split into two groups of whole HAC segments (by the principal axis
     of the segments' centres), and a part within one segment into two halves of its
     CITs; one CIT, or an exhausted deadline, falls back to Algorithm 1. Attempts run
-    in ``options.jobs`` processes; results are collected in part order, so the tree
-    does not depend on ``jobs``.
+    in ``options.jobs`` processes, or on the Dask cluster of ``options.scheduler``;
+    results are collected in part order, so the tree does not depend on where the
+    parts ran.
 
     Returns
     -------
@@ -178,16 +205,13 @@ def divide_and_conquer(problem: Problem, literals: Literals, options: DivideOpti
     records: list[SegmentRecord] = []
     _init_worker(state)
     try:
-        if options.jobs == 1:
-            queue = [("0", root)]
-            while queue:
-                path, part = queue.pop(0)
-                queue += _settle(path, part, _attempt(path, part), done, records)
+        if options.scheduler:
+            _run_on_dask(state, root, options, done, records)
         else:
-            _run_parallel(state, root, options, done, records)
+            _run_here(state, root, options, done, records)
         tree, used = _assemble("0", done)
     finally:
-        _STATE.clear()
+        _init_worker(None)
     records = [dataclasses.replace(r, used=r.path in used) for r in sorted(records, key=lambda r: _path_key(r.path))]
     return tree, records
 
@@ -204,7 +228,7 @@ def _assemble(path: str, done: dict) -> tuple[Node, set[str]]:
     halves = [_assemble(child, done) for child in (f"{path}.0", f"{path}.1") if child in done]
     if tree is None:  # a huge part: the union of its halves, unpruned (the optimization pass prunes)
         return Union(*(t for t, _ in halves)), set().union(*(u for _, u in halves))
-    union = _pruned(Union(*(t for t, _ in halves)), np.concatenate([part, np.flatnonzero(~_STATE["labels"])]))
+    union = _pruned(Union(*(t for t, _ in halves)), np.concatenate([part, np.flatnonzero(~_state()["labels"])]))
     if node_count(tree) <= node_count(union):
         return tree, {path}
     return union, set().union(*(u for _, u in halves))
@@ -214,29 +238,129 @@ def _path_key(path: str) -> tuple[int, ...]:
     return tuple(int(x) for x in path.split("."))
 
 
-def _run_parallel(state, root, options, done, records) -> None:
-    with ProcessPoolExecutor(max_workers=options.jobs, initializer=_init_worker, initargs=(state,)) as pool:
-        pending = {pool.submit(_attempt, "0", root): ("0", root)}
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in sorted(finished, key=lambda f: _path_key(pending[f][0])):
+def _run_here(state, root, options, done, records) -> None:
+    """The parts in this process (``jobs == 1``) or in a local pool of ``jobs`` processes."""
+    if options.jobs == 1:
+        queue = [("0", root)]
+        while queue:
+            path, part = queue.pop(0)
+            queue += _settle(path, part, _attempt(path, part), done, records)
+        return
+    pool = ProcessPoolExecutor(max_workers=options.jobs, initializer=_init_worker, initargs=(state,))
+    gave_up = False
+    try:
+        gave_up = _run_parallel(lambda path, part: pool.submit(_attempt, path, part), root, options, done, records,
+                                give_up=None)
+    finally:
+        pool.shutdown(wait=not gave_up, cancel_futures=True)
+
+
+def _run_on_dask(state, root, options, done, records) -> None:
+    """The parts as tasks on the Dask cluster of ``options.scheduler``.
+
+    The state is scattered to every worker once (``broadcast``) and each part task
+    receives it as an argument (:func:`_attempt_on_worker`), so a part ships only its
+    CIT indices. A scheduler that cannot be reached, or a cluster without workers,
+    leaves the parts to :func:`_run_here`: the answer is the same, only slower.
+    """
+    from distributed import Client
+
+    try:
+        client = Client(options.scheduler, timeout=_CONNECT_TIMEOUT, set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        warnings.warn(f"cannot reach the Dask scheduler at {options.scheduler} ({exc}); the parts run here",
+                      RuntimeWarning, stacklevel=3)
+        return _run_here(state, root, options, done, records)
+    with client:
+        try:
+            [shared] = client.scatter([state], broadcast=True, hash=False, timeout=_CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as exc:
+            warnings.warn(f"cannot place the parts' state on the cluster of {options.scheduler} ({exc}); "
+                          "the parts run here", RuntimeWarning, stacklevel=3)
+            return _run_here(state, root, options, done, records)
+        pool = client.get_executor(pure=False)
+
+        def submit(path: str, part: np.ndarray) -> Future:
+            return pool.submit(_attempt_on_worker, shared, path, part, key=f"csgsynth-part-{path}-{uuid.uuid4().hex}")
+
+        give_up = None if options.deadline is None else options.deadline + options.attempt_time
+        gave_up = _run_parallel(submit, root, options, done, records, give_up=give_up)
+        pool.shutdown(wait=not gave_up)  # without waiting: cancel what was given up
+
+
+def _attempt_on_worker(state: dict, path: str, positives: np.ndarray):
+    """A Dask part task: :func:`_attempt` on the scattered ``state``; the record names the worker."""
+    from distributed import get_worker
+
+    _init_worker(state)
+    try:
+        kind, tree, record = _attempt(path, positives)
+    finally:
+        _init_worker(None)
+    return kind, tree, dataclasses.replace(record, worker=get_worker().address)
+
+
+def _run_parallel(submit: Callable[[str, np.ndarray], Future], root, options, done, records,
+                  give_up: float | None = None) -> bool:
+    """Attempt the parts through ``submit(path, part)``, splitting failures, until all are settled.
+
+    ``submit`` returns a ``concurrent.futures.Future`` of :func:`_attempt`'s outcome,
+    from a local process pool or a Dask cluster alike. Outcomes are settled in part
+    order within each batch, and the tree is assembled by path, so the answer does not
+    depend on which part finishes first. A part is never lost: one whose future fails
+    (a dead process, a Dask task that raised, a lost worker, a cancelled future) or
+    that cannot be submitted falls back to Algorithm 1 here, with the reason recorded;
+    and a part still unfinished at ``give_up`` (wall-clock time; the Dask path passes
+    ``attempt_time`` seconds after the deadline, since a busy cluster may not have
+    started it) falls back here as it would on starting late. A local pool passes
+    None: its attempts are bounded by the deadline themselves.
+
+    Returns
+    -------
+    gave_up : bool
+        Whether unfinished parts were abandoned after the deadline (their futures are
+        cancelled; a process already running one still finishes it).
+    """
+    pending: dict[Future, tuple[str, np.ndarray]] = {}
+
+    def launch(path: str, part: np.ndarray) -> None:
+        try:
+            pending[submit(path, part)] = (path, part)
+        except Exception as exc:  # noqa: BLE001 - a broken pool or a closed client: fall back, do not lose it
+            why = (f"worker pool broken ({exc})" if isinstance(exc, BrokenProcessPool)
+                   else f"part not submitted: {type(exc).__name__}: {exc}")
+            _settle(path, part, _crash_outcome(path, part, why), done, records)
+
+    def in_order(futures) -> list[Future]:
+        return sorted(futures, key=lambda f: _path_key(pending[f][0]))
+
+    launch("0", root)
+    while pending:
+        timeout = None if give_up is None else max(0.0, give_up - time.time())
+        finished, _ = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
+        if not finished:
+            for future in in_order(pending):
+                future.cancel()
                 path, part = pending.pop(future)
-                try:
-                    outcome = future.result()
-                except BrokenProcessPool as exc:
-                    outcome = _crash_outcome(path, part, f"worker process died ({exc})")
-                except Exception as exc:  # noqa: BLE001 - a failed part must not lose the others
-                    outcome = _crash_outcome(path, part, f"worker failed: {type(exc).__name__}: {exc}")
-                for child_path, child in _settle(path, part, outcome, done, records):
-                    try:
-                        pending[pool.submit(_attempt, child_path, child)] = (child_path, child)
-                    except BrokenProcessPool as exc:
-                        _settle(child_path, child, _crash_outcome(child_path, child, f"worker pool broken ({exc})"), done, records)
+                _settle(path, part, _crash_outcome(path, part, "time budget exhausted: the part did not finish"),
+                        done, records)
+            return True
+        for future in in_order(finished):
+            path, part = pending.pop(future)
+            try:
+                outcome = future.result()
+            except BrokenProcessPool as exc:
+                outcome = _crash_outcome(path, part, f"worker process died ({exc})")
+            except Exception as exc:  # noqa: BLE001 - a failed part must not lose the others
+                outcome = _crash_outcome(path, part, f"worker failed: {type(exc).__name__}: {exc}")
+            for child_path, child in _settle(path, part, outcome, done, records):
+                launch(child_path, child)
+    return False
 
 
 def _crash_outcome(path: str, part: np.ndarray, reason: str):
     tree = _algorithm1(part, np.zeros(0, int))
-    return ("fallback", tree, _unattempted(path, part, "fallback", reason, 0.0, len(_STATE["problem"].surfaces)))
+    return ("fallback", tree, _unattempted(path, part, "fallback", reason, 0.0, len(_state()["problem"].surfaces)))
 
 
 def _unattempted(path: str, part: np.ndarray, status: str, reason: str, seconds: float, literals: int = 0) -> SegmentRecord:
@@ -245,7 +369,7 @@ def _unattempted(path: str, part: np.ndarray, status: str, reason: str, seconds:
 
 
 def _part_segment(part: np.ndarray) -> int:
-    ids = np.unique(_STATE["segment_of"][part])
+    ids = np.unique(_state()["segment_of"][part])
     return int(ids[0]) if len(ids) == 1 else -1
 
 
@@ -256,13 +380,13 @@ def _settle(path, part, outcome, done, records) -> list[tuple[str, np.ndarray]]:
     done[path] = (tree, record, part)
     if kind in ("solved", "fallback"):
         return []
-    return [(f"{path}.{k}", half) for k, half in enumerate(split_part(_STATE["points"], _STATE["segment_of"], part))]
+    return [(f"{path}.{k}", half) for k, half in enumerate(split_part(_state()["points"], _state()["segment_of"], part))]
 
 
 def _attempt(path: str, positives: np.ndarray):
     """One CEGIS attempt on a part: ``("solved" | "fallback" | "split", tree, record)``."""
-    options: DivideOptions = _STATE["options"]
-    values, labels = _STATE["values"], _STATE["labels"]
+    options: DivideOptions = _state()["options"]
+    values, labels = _state()["values"], _state()["labels"]
     start = time.monotonic()
     negatives = np.flatnonzero(~labels)
     remaining = np.inf if options.deadline is None else options.deadline - time.time()
@@ -277,21 +401,21 @@ def _attempt(path: str, positives: np.ndarray):
                               f"not attempted: {len(positives)} positive CITs (> max_part {options.max_part})",
                               time.monotonic() - start)
         return ("split", None, record)
-    columns = relevant_columns(values, _STATE["points"], positives, negatives, _STATE["surface_index"], options.neighbourhood, _STATE["counts"])
+    columns = relevant_columns(values, _state()["points"], positives, negatives, _state()["surface_index"], options.neighbourhood, _state()["counts"])
     base = dict(segment=_part_segment(positives), path=path, positives=len(positives), literals=len(columns))
     # The greedy cover is valid and cheap; CEGIS only looks for strictly smaller trees.
     rows = np.concatenate([positives, negatives])
     greedy = _pruned(_algorithm1(positives, columns), rows)
     bound = max(1, min(options.max_leaves, leaf_count(greedy) - 1))
     limit = min(options.attempt_time, remaining)
-    result = cegis(values[np.ix_(rows, columns)], labels[rows], _STATE["counts"][rows], backend=options.backend,
+    result = cegis(values[np.ix_(rows, columns)], labels[rows], _state()["counts"][rows], backend=options.backend,
                    max_leaves=bound, time_limit=limit, seed=options.seed,
                    size_time=None if options.size_time is None else min(options.size_time, limit),
                    conflicts=options.attempt_conflicts, size_conflicts=options.size_conflicts)
     stats = dict(leaves=result.leaves, optimal=result.optimal, proven_lower=result.proven_lower,
                  samples=result.samples, rounds=result.rounds, seconds=time.monotonic() - start)
     if result.solved:
-        nodes = tuple(_STATE["nodes"][j] for j in columns)
+        nodes = tuple(_state()["nodes"][j] for j in columns)
         tree = nodes[result.literal] if result.program is None else program_tree(nodes, result.program)
         return ("solved", tree, SegmentRecord(**base, status="solved", **stats))
     if result.status == "too_large" and result.proven_lower > bound:
@@ -310,7 +434,7 @@ def _pruned(tree: Node, rows: np.ndarray) -> Node:
     """``tree`` with what the part's constrained CITs do not need removed (section 7)."""
     from .simplify import normalize, prune
 
-    points, labels = _STATE["points"][rows], _STATE["labels"][rows]
+    points, labels = _state()["points"][rows], _state()["labels"][rows]
     return normalize(prune(tree, points, labels))
 
 
@@ -442,7 +566,7 @@ def _algorithm1(positives: np.ndarray, columns: np.ndarray) -> Node:
     a term is valid by construction (a CIT's own literals exclude every other CIT)
     and it may cover further positives, which then need no term of their own.
     """
-    values, labels, nodes = _STATE["values"], _STATE["labels"], _STATE["nodes"]
+    values, labels, nodes = _state()["values"], _state()["labels"], _state()["nodes"]
     negatives = np.flatnonzero(~labels)
     # Every literal may serve (deduplication may have kept a solid for a halfspace's column).
     preferred = set(int(j) for j in columns)
@@ -459,7 +583,7 @@ def _algorithm1(positives: np.ndarray, columns: np.ndarray) -> Node:
             excluded = (~values[np.ix_(left, candidates)]).sum(axis=0)
             best = int(np.argmax(excluded))  # first maximum: the part's literals win ties
             if excluded[best] == 0:  # cannot happen for distinct CITs; keep the full term
-                return naive_tree(_STATE["problem"], positives)
+                return naive_tree(_state()["problem"], positives)
             chosen.append(int(candidates[best]))
             left = left[values[left, candidates[best]]]
         terms.append(nodes[chosen[0]] if len(chosen) == 1 else Intersection(*(nodes[j] for j in chosen)))

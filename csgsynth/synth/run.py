@@ -22,10 +22,16 @@ from ..csg.tree import Intersection, Leaf, Node
 from ..errors import InputError
 from ..geometry.cit import sign_matrix
 from ..problem import PROBLEM_KIND, Problem
-from .divide import DivideOptions, divide_and_conquer
+from .divide import DivideOptions, divide_and_conquer, segment_groups
 from .naive import naive_tree
 from .result import Result
 from .simplify import simplify
+
+# Fewest HAC segments for which ``synthesize`` sends the parts to a Dask scheduler it is
+# given. In benchmarks/results/inversecsg.jobs1.jsonl the 17 models with fewer segments
+# spent a median 2.0 s in synthesis (few parts, often one), the 33 others a median 30 s:
+# only the latter have enough parts to gain from idle workers.
+DASK_MIN_SEGMENTS = 10
 
 
 def load_input(model, *, seed: int = 0, frontend_options=None, progress=None):
@@ -79,6 +85,8 @@ def synthesize(
     volume_samples: int = 1_000_000,
     frontend_options=None,
     progress=None,
+    scheduler: str | None = None,
+    scheduler_min_segments: int = DASK_MIN_SEGMENTS,
 ) -> Result:
     """Synthesize a compact CSG tree for ``model``.
 
@@ -94,7 +102,7 @@ def synthesize(
         says which) and the best valid tree is returned. Validation runs after it.
     backend : {"sat", "smt", "qubo", "ga"}
     jobs : int
-        Worker processes for the parts.
+        Worker processes for the parts (when they do not go to ``scheduler``).
     attempt_time, size_time, max_leaves
         See :class:`~csgsynth.synth.divide.DivideOptions`. ``attempt_time`` defaults
         to 2 s, or to a 20 s safety net when a conflict budget applies.
@@ -116,6 +124,16 @@ def synthesize(
         Seeded uniform samples for validation against the mesh (0 to skip).
     frontend_options : FrontendOptions, optional
     progress : callable ``(stage, message)``, optional
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://host:port``). When the problem has at
+        least ``scheduler_min_segments`` HAC segments (known only after the front end),
+        its parts run as tasks on that cluster
+        (:attr:`~csgsynth.synth.divide.DivideOptions.scheduler`); the tree is the same
+        as without it. ``info["options"]["scheduler"]`` is the address the parts were
+        sent to (None for a smaller problem) and ``metrics["cluster_parts"]`` counts
+        the attempts made on the cluster.
+    scheduler_min_segments : int
+        See ``scheduler`` (default :data:`DASK_MIN_SEGMENTS`).
 
     Returns
     -------
@@ -128,6 +146,8 @@ def synthesize(
         raise InputError(f"timeout must be positive, got {timeout}")
     if jobs < 1:
         raise InputError(f"jobs must be at least 1, got {jobs}")
+    if scheduler_min_segments < 1:
+        raise InputError(f"scheduler_min_segments must be at least 1, got {scheduler_min_segments}")
     for name, value in (("attempt_conflicts", attempt_conflicts), ("size_conflicts", size_conflicts)):
         if value is not None and value < 1:
             raise InputError(f"{name} must be a positive number of conflicts, got {value}")
@@ -149,9 +169,12 @@ def synthesize(
     clock = time.perf_counter()
     literals = literals_from_problem(problem)
     report("synth", f"{len(problem.positive)} positive / {len(problem.negative)} negative CITs, {len(literals.nodes)} literals")
+    if scheduler and len(segment_groups(problem)) < scheduler_min_segments:
+        scheduler = None  # too few parts to gain from the cluster
     options = DivideOptions(backend=backend, jobs=jobs, attempt_time=attempt_time, size_time=size_time,
                             max_leaves=max_leaves, deadline=deadline, seed=seed,
-                            attempt_conflicts=attempt_conflicts, size_conflicts=size_conflicts)
+                            attempt_conflicts=attempt_conflicts, size_conflicts=size_conflicts,
+                            scheduler=scheduler)
     raw, records = divide_and_conquer(problem, literals, options)
     timing["synth"] = time.perf_counter() - clock
     clock = time.perf_counter()
@@ -209,12 +232,13 @@ def synthesize(
         # their halves' trees: Algorithm-1 style covers too, counted apart.
         "greedy_parts": sum(r.status == "split" for r in used),
         "timed_out": any("time budget" in r.reason for r in records),
+        "cluster_parts": sum(bool(r.worker) for r in records),
     }
     info = {"timing": timing, "frontend": stats,
             "options": {"seed": seed, "timeout": timeout, "backend": backend, "jobs": jobs,
                         "attempt_time": attempt_time, "size_time": size_time, "max_leaves": max_leaves,
                         "attempt_conflicts": attempt_conflicts, "size_conflicts": size_conflicts,
-                        "minimizer": minimizer, "solid_leaves": solid_leaves},
+                        "minimizer": minimizer, "solid_leaves": solid_leaves, "scheduler": scheduler},
             "optimization": optimization}
     return Result(tree, problem, metrics, info, tuple(records))
 
@@ -332,4 +356,4 @@ def _row_keys(signs: np.ndarray) -> np.ndarray:
     return packed.view(np.dtype((np.void, packed.shape[1]))).ravel()
 
 
-__all__ = ["synthesize", "load_input", "optimize_result", "volume_check"]
+__all__ = ["DASK_MIN_SEGMENTS", "synthesize", "load_input", "optimize_result", "volume_check"]
