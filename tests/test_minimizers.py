@@ -27,12 +27,15 @@ from csgsynth.synth.minimizers import (
 from csgsynth.synth.minimizers.brute import MAX_ATOMS, MAX_POSITIVE
 from csgsynth.synth.minimizers.implicants import (
     LiteralTable,
+    contains_any,
+    coverage,
     cube_weights,
     dnf_nodes,
     dnf_tree,
     is_implicant,
     literal_table,
     prime_implicants,
+    unique_rows,
 )
 from csgsynth.synth.tree_sampling import sample_tree
 
@@ -182,3 +185,88 @@ def _problem_for_espresso():
     rng = np.random.default_rng(12)
     boxes = [Leaf(Box.from_bounds(c, c + rng.uniform(0.5, 2.0, 3))) for c in rng.uniform(-3, 3, (5, 3))]
     return sample_tree(Union(Difference(boxes[0], boxes[1]), Intersection(boxes[2], boxes[3]), boxes[4]), samples=3000, seed=2)
+
+
+def test_espresso_runs_in_process_only_when_small_with_time_to_spare(monkeypatch):
+    """A small problem with ample time left runs Espresso without the guarding child
+    (and gives the child's cover); under a short limit the child still runs and the
+    limit still stops it."""
+    if "espresso" not in available_minimizers():
+        pytest.skip("pyeda is not installed")
+    import time as _time
+
+    from csgsynth.synth.minimizers import espresso as module
+
+    problem = _problem_for_espresso()
+    table = literal_table(problem)
+    short = 0.9 * module.IN_PROCESS_SECONDS  # too little to run unguarded, ample for the child
+    assert module.runs_in_process(table.on, table.off, None)
+    assert module.runs_in_process(table.on, table.off, module.IN_PROCESS_SECONDS)
+    assert not module.runs_in_process(table.on, table.off, short)
+    many = np.zeros((module.IN_PROCESS_CELLS + 1, 1), bool)
+    assert not module.runs_in_process(many, many[:0], 1e9)
+
+    guarded_calls = []
+    real_within = module.espresso_cubes_within
+
+    def guarded(on, off, seconds):
+        guarded_calls.append(seconds)
+        return real_within(on, off, seconds)
+
+    monkeypatch.setattr(module, "espresso_cubes_within", guarded)
+    in_child = get_minimizer("espresso").minimize(problem, seed=0, time_limit=short)
+    assert len(guarded_calls) == 1 and guarded_calls[0] <= short
+    assert not in_child.timed_out
+    stopped = get_minimizer("espresso").minimize(problem, seed=0, time_limit=1e-6)
+    assert len(guarded_calls) == 2 and stopped.timed_out and is_valid(stopped.tree, problem)
+
+    def no_child(on, off, seconds):
+        raise AssertionError("a small problem with time to spare forked the guarding child")
+
+    monkeypatch.setattr(module, "espresso_cubes_within", no_child)
+    start = _time.monotonic()
+    in_process = get_minimizer("espresso").minimize(problem, seed=0, time_limit=30.0)
+    assert _time.monotonic() - start < module.IN_PROCESS_SECONDS
+    assert not in_process.timed_out and is_valid(in_process.tree, problem)
+    assert in_process.tree == in_child.tree
+
+
+def test_unique_rows_is_numpys_unique_over_rows():
+    rng = np.random.default_rng(8)
+    for n, a in [(0, 3), (4, 0), (1, 1), (40, 7), (60, 64), (30, 130)]:
+        rows = rng.random((n, a)) < 0.5
+        rows = np.concatenate([rows, rows[::2], rows[:3]])  # repeated rows, first seen early
+        distinct, first = unique_rows(rows)
+        expected, expected_first = np.unique(rows, axis=0, return_index=True)
+        assert np.array_equal(distinct, expected) and np.array_equal(first, expected_first), (n, a)
+        assert len(distinct) == len({tuple(r) for r in rows})
+
+
+def test_containment_over_several_words_of_minterms_and_blocks(monkeypatch):
+    """Cube-minterm containment, packed 64 minterms a word and split into blocks of
+    cubes, agrees with its definition (every literal of the cube holds)."""
+    from csgsynth.synth.minimizers import implicants
+
+    rng = np.random.default_rng(6)
+    cubes = rng.integers(0, 2, (300, 70)).astype(np.int8)
+    cubes[rng.random(cubes.shape) < 0.94] = -1
+    minterms = rng.random((150, 70)) < 0.5
+    expected = ((cubes[:, None, :] < 0) | (cubes[:, None, :] == minterms[None, :, :])).all(axis=2)
+    assert expected.any(axis=1).any() and not expected.any(axis=1).all()
+    for block in (implicants._BLOCK, 64):  # 64 bytes: blocks of two cubes
+        monkeypatch.setattr(implicants, "_BLOCK", block)
+        assert np.array_equal(coverage(cubes, minterms), expected)
+        assert np.array_equal(contains_any(cubes, minterms), expected.any(axis=1))
+    assert coverage(cubes, minterms[:0]).shape == (300, 0) and not contains_any(cubes, minterms[:0]).any()
+
+
+def test_ga_integer_draws_are_randrange():
+    """The GA draws integers as ``random.Random.randrange`` did before it was spelled
+    out, so a seed still gives the same creatures."""
+    import random
+
+    from csgsynth.synth.minimizers.ga import uniform_below
+
+    below, reference = uniform_below(random.Random(9)), random.Random(9)
+    bounds = [1, 2, 3, 5, 7, 64, 65, 1000, 2**40 + 3] * 40
+    assert [below(n) for n in bounds] == [reference.randrange(n) for n in bounds]

@@ -8,6 +8,9 @@ then literals; it is a heuristic and ignores the node weights of complemented so
 It runs in C and cannot be interrupted, so under a ``time_limit`` it runs in a forked
 child process that is killed when the limit strikes; the result is then the on-set
 itself (one term per positive minterm: valid, not minimized) and says it timed out.
+A small problem with ample time left runs in-process instead
+(:func:`runs_in_process`): Espresso solves it in milliseconds, while forking the
+guarding child costs tens of milliseconds.
 """
 
 from __future__ import annotations
@@ -41,6 +44,21 @@ def espresso_cubes(on: np.ndarray, off: np.ndarray) -> np.ndarray:
     return np.array(cubes, dtype=np.int8).reshape(len(cubes), a)
 
 
+# (positive + negative minterms) x atoms up to which Espresso runs in-process given at
+# least IN_PROCESS_SECONDS: on random minterms of that size (far harder than CIT
+# problems, whose don't-cares are most sign vectors) its slowest run took 0.15 s here.
+IN_PROCESS_CELLS = 2048
+IN_PROCESS_SECONDS = 2.0
+
+
+def runs_in_process(on: np.ndarray, off: np.ndarray, seconds: float | None) -> bool:
+    """Whether Espresso on ``on``/``off`` may run unguarded with ``seconds`` left (None: no limit)."""
+    if seconds is None:
+        return True
+    cells = (len(on) + len(off)) * on.shape[1]
+    return cells <= IN_PROCESS_CELLS and seconds >= IN_PROCESS_SECONDS
+
+
 def _child(connection, on: np.ndarray, off: np.ndarray) -> None:
     connection.send(espresso_cubes(on, off))
     connection.close()
@@ -48,13 +66,15 @@ def _child(connection, on: np.ndarray, off: np.ndarray) -> None:
 
 def espresso_cubes_within(on: np.ndarray, off: np.ndarray, seconds: float) -> np.ndarray | None:
     """:func:`espresso_cubes` in a child process; None if it takes longer than ``seconds``."""
+    if not seconds > 0:  # no time at all: a child's answer could only win a race with the poll
+        return None
     context = multiprocessing.get_context("fork")
     receiver, sender = context.Pipe(duplex=False)
     child = context.Process(target=_child, args=(sender, on, off), daemon=True)
     child.start()
     sender.close()
     try:
-        if receiver.poll(max(seconds, 0.0)):
+        if receiver.poll(seconds):
             try:
                 return receiver.recv()
             except EOFError:  # the child died without an answer
@@ -78,7 +98,7 @@ class Espresso:
         if trivial is not None:
             return make_result(trivial, optimal=True, timed_out=False, timing={"total": deadline.elapsed()})
         timed_out = False
-        if time_limit is None:
+        if runs_in_process(table.on, table.off, deadline.remaining()):
             cubes = espresso_cubes(table.on, table.off)
         else:
             cubes = espresso_cubes_within(table.on, table.off, deadline.remaining())
@@ -104,4 +124,4 @@ class Espresso:
 
 register(Espresso())
 
-__all__ = ["Espresso", "espresso_cubes"]
+__all__ = ["Espresso", "espresso_cubes", "espresso_cubes_within", "runs_in_process"]

@@ -121,6 +121,8 @@ class Scorer:
         self.full = (1 << len(labels)) - 1
         self.literal_bits = literal_bits
         self.literal_size = literal_size
+        # What evaluate pushes for a leaf token, built once.
+        self._leaf_values = [(bits, size, 1) for bits, size in zip(literal_bits, literal_size)]
         self.positive = _bits(labels)
         self.negative = self.full & ~self.positive
         self.n_positive = max(self.positive.bit_count(), 1)
@@ -133,21 +135,25 @@ class Scorer:
 
     def evaluate(self, creature: tuple) -> tuple[int, int, int]:
         """``(bits, size, P_rec)`` of a creature."""
-        stack = []
-        bits_of, size_of = self.literal_bits, self.literal_size
+        # The GA's hot loop: one integer operation per node besides the overlap test,
+        # which intersection and difference reuse (``a & ~b == a ^ (a & b)``).
+        stack: list[tuple[int, int, int]] = []
+        push, pop = stack.append, stack.pop
+        leaf_values = self._leaf_values
         for token in reversed(creature):
             if token >= 0:
-                stack.append((bits_of[token], size_of[token], 1))
+                push(leaf_values[token])
                 continue
-            lb, ls, lp = stack.pop()
-            rb, rs, rp = stack.pop()
+            lb, ls, lp = pop()
+            rb, rs, rp = pop()
+            overlap = lb & rb
             if token == UNION:
                 bits = lb | rb
             elif token == INTERSECTION:
-                bits = lb & rb
+                bits = overlap
             else:
-                bits = lb & ~rb
-            stack.append((bits, ls + rs + 1, lp + rp + (1 if lb & rb else 0)))
+                bits = lb ^ overlap
+            push((bits, ls + rs + 1, lp + rp + 1 if overlap else lp + rp))
         return stack[0]
 
     def geometry(self, bits: int) -> float:
@@ -173,13 +179,49 @@ def subtree_end(creature: tuple, start: int) -> int:
     return i
 
 
+def uniform_below(rng: random.Random):
+    """``below(n)``: a uniform int in ``0 .. n - 1`` (n >= 1) drawn from ``rng``.
+
+    The draw of CPython's ``rng.randrange(n)`` (the fewest random bits that hold
+    ``n - 1``, redrawn while too large), written out because the GA makes millions of
+    them and ``randrange``'s argument checks cost most of each; it also pins the
+    stream of draws, which ``random`` does not promise across Python versions.
+    """
+    getrandbits = rng.getrandbits
+
+    def below(n: int) -> int:
+        k = n.bit_length()
+        r = getrandbits(k)
+        while r >= n:
+            r = getrandbits(k)
+        return r
+
+    return below
+
+
+_OPERATORS = (UNION, INTERSECTION, DIFFERENCE)
+
+
 def random_tree(rng: random.Random, n_tokens: int, leaves: int) -> tuple:
     """A random creature with ``leaves`` leaves drawn from tokens ``0 .. n_tokens - 1``."""
-    if leaves <= 1:
-        return (rng.randrange(n_tokens),)
-    split = rng.randrange(1, leaves)
-    op = (UNION, INTERSECTION, DIFFERENCE)[rng.randrange(3)]
-    return (op,) + random_tree(rng, n_tokens, split) + random_tree(rng, n_tokens, leaves - split)
+    return _random_tree(uniform_below(rng), n_tokens, leaves)
+
+
+def _random_tree(below, n_tokens: int, leaves: int) -> tuple:
+    # Prefix order, depth first: a node draws its split and operator, then its left
+    # subtree is drawn whole before its right one.
+    creature: list[int] = []
+    pending = [leaves]
+    while pending:
+        count = pending.pop()
+        if count <= 1:
+            creature.append(below(n_tokens))
+        else:
+            split = 1 + below(count - 1)
+            creature.append(_OPERATORS[below(3)])
+            pending.append(count - split)
+            pending.append(split)
+    return tuple(creature)
 
 
 def splice(creature: tuple, start: int, graft: tuple) -> tuple:
@@ -218,6 +260,7 @@ def evolve(
     if (cap is None or max_leaves is None) and not seeds:
         raise InputError("evolve needs seed creatures, or an explicit cap and max_leaves")
     rng = random.Random(int(rng.integers(2**63)))
+    below = uniform_below(rng)
     n_tokens = scorer.n_tokens
     if cap is None or max_leaves is None:
         seed_size = max(scorer.evaluate(s)[1] for s in seeds)
@@ -225,7 +268,7 @@ def evolve(
         max_leaves = max((seed_size + 1) // 2, 1) if max_leaves is None else max_leaves
     population = [seeds[i % len(seeds)] for i in range(settings.population // 2)] if seeds else []
     while len(population) < settings.population:
-        population.append(random_tree(rng, n_tokens, rng.randint(1, max_leaves)))
+        population.append(_random_tree(below, n_tokens, 1 + below(max_leaves)))
     cache: dict[tuple, tuple[float, int, float, bool]] = {}
     smallest = largest = None
     smallest_key = largest_key = None
@@ -250,21 +293,23 @@ def evolve(
         score(creature)
     best_fitness, stall, iteration, timed_out = -np.inf, 0, 0, False
     small = max(max_leaves // 2, 1)
+    # Loop invariants as locals: the variation loop below runs ~10^5 times a run.
+    uniform, target, rounds = rng.random, settings.population, range(settings.tournament - 1)
+    crossover, mutation = settings.crossover, settings.mutation
+    stats = None  # the population's scores, carried along with it after the first generation
     for iteration in range(1, settings.max_iterations + 1):
         if deadline.expired():
             timed_out = True
             break
-        stats = [score(t) for t in population]
+        if stats is None:
+            stats = [score(t) for t in population]
         if stop_when_valid and smallest is not None:
             break
-        sizes = np.array([s[1] for s in stats], float)
+        terms = np.array(stats, float).reshape(len(stats), 4)  # f_geo, size, f_prox, exact
+        sizes = terms[:, 1]
         span = sizes.max() - sizes.min()
         size_score = (sizes.max() - sizes) / span if span > 0 else np.zeros(len(sizes))
-        fitness_array = (
-            settings.alpha * np.array([s[0] for s in stats])
-            + settings.beta * np.array([s[2] for s in stats])
-            + settings.gamma * size_score
-        )
+        fitness_array = settings.alpha * terms[:, 0] + settings.beta * terms[:, 2] + settings.gamma * size_score
         top = float(fitness_array.max())
         if top > best_fitness + 1e-12:
             best_fitness, stall = top, 0
@@ -275,27 +320,31 @@ def evolve(
         fitness = fitness_array.tolist()
         order = np.argsort(-fitness_array, kind="stable")
         children = [population[i] for i in order[: settings.elites]]
+        child_stats = [stats[i] for i in order[: settings.elites]]
         count = len(population)
 
         def pick():
-            best = rng.randrange(count)
-            for _ in range(settings.tournament - 1):
-                other = rng.randrange(count)
+            best = below(count)
+            for _ in rounds:
+                other = below(count)
                 if fitness[other] > fitness[best]:
                     best = other
             return population[best]
 
-        while len(children) < settings.population:
+        while len(children) < target:
             child = pick()
-            if rng.random() < settings.crossover:
+            if uniform() < crossover:
                 donor = pick()
-                at = rng.randrange(len(donor))
-                child = splice(child, rng.randrange(len(child)), donor[at:subtree_end(donor, at)])
-            if rng.random() < settings.mutation:
-                child = splice(child, rng.randrange(len(child)), random_tree(rng, n_tokens, rng.randint(1, small)))
-            if len(child) <= cap and score(child)[1] <= cap:
-                children.append(child)
-        population = children
+                at = below(len(donor))
+                child = splice(child, below(len(child)), donor[at:subtree_end(donor, at)])
+            if uniform() < mutation:
+                child = splice(child, below(len(child)), _random_tree(below, n_tokens, 1 + below(small)))
+            if len(child) <= cap:
+                hit = score(child)
+                if hit[1] <= cap:
+                    children.append(child)
+                    child_stats.append(hit)
+        population, stats = children, child_stats
     return GaOutcome(smallest, largest, iteration, float(best_fitness), timed_out, tuple(population))
 
 

@@ -39,7 +39,7 @@ from ...problem import Problem
 from ..naive import literal as surface_literal
 
 ABSENT = -1
-# Rows x off-set entries per block of the containment products (memory bound).
+# Bytes of packed minterm rows per block of cubes in containment tests (memory bound).
 _BLOCK = 4_000_000
 
 
@@ -95,13 +95,48 @@ def atom_columns(problem: Problem, atoms) -> np.ndarray:
     index = {s: i for i, s in enumerate(problem.surfaces)}
     columns = np.empty((len(problem.points), len(atoms)), dtype=bool)
     for j, atom in enumerate(atoms):
+        halfspaces = atom.halfspaces() if isinstance(atom, Solid) else ()  # new surfaces each call: once
         if isinstance(atom, Surface) and atom in index:
             columns[:, j] = problem.signs[:, index[atom]]
-        elif isinstance(atom, Solid) and all(s in index for s in atom.halfspaces()):
-            columns[:, j] = np.all(problem.signs[:, [index[s] for s in atom.halfspaces()]], axis=1)
+        elif isinstance(atom, Solid) and all(s in index for s in halfspaces):
+            columns[:, j] = np.all(problem.signs[:, [index[s] for s in halfspaces]], axis=1)
         else:
             columns[:, j] = atom.inside(problem.points)
     return columns
+
+
+def unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct rows in lexicographic order (False first) and where each first occurs.
+
+    What ``np.unique(rows, axis=0, return_index=True)`` returns for a bool array, but
+    sorted as packed integer words instead of row records (which numpy compares field
+    by field: most of the time of a literal table).
+
+    Parameters
+    ----------
+    rows : (n, a) bool
+
+    Returns
+    -------
+    distinct : (u, a) bool
+    first : (u,) int
+        ``distinct == rows[first]``, the first occurrence of each.
+    """
+    rows = np.asarray(rows, dtype=bool)
+    n, a = rows.shape
+    if n == 0 or a == 0:  # no rows, or every row equal (empty)
+        first = np.arange(min(n, 1))
+        return rows[first], first
+    packed = np.packbits(rows, axis=1)  # big bit order: column 0 is the most significant bit
+    words = np.zeros((n, -(-packed.shape[1] // 8) * 8), np.uint8)
+    words[:, : packed.shape[1]] = packed
+    keys = words.view(">u8")  # (n, w) words, the first the most significant
+    order = np.lexsort(keys.T[::-1])  # stable: equal rows stay in input order
+    ordered = keys[order]
+    starts = np.ones(n, dtype=bool)
+    starts[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
+    first = order[starts]
+    return rows[first], first
 
 
 def literal_table(problem: Problem) -> LiteralTable:
@@ -116,17 +151,17 @@ def literal_table(problem: Problem) -> LiteralTable:
     atoms = problem_atoms(problem)
     columns = atom_columns(problem, atoms)
     varying = columns.any(axis=0) & ~columns.all(axis=0)
-    _, first = np.unique(columns.T, axis=0, return_index=True)
+    _, first = unique_rows(columns.T)
     keep = np.zeros(len(atoms), dtype=bool)
     keep[first] = True
     keep &= varying
     kept = np.flatnonzero(keep)
     columns = columns[:, kept]
     labels = np.asarray(problem.labels, dtype=bool)
-    on = np.unique(columns[labels], axis=0) if labels.any() else np.zeros((0, len(kept)), bool)
-    off = np.unique(columns[~labels], axis=0) if (~labels).any() else np.zeros((0, len(kept)), bool)
+    on = unique_rows(columns[labels])[0] if labels.any() else np.zeros((0, len(kept)), bool)
+    off = unique_rows(columns[~labels])[0] if (~labels).any() else np.zeros((0, len(kept)), bool)
     if len(on) and len(off):
-        clash = _mismatches(on.astype(np.int8), off) == 0
+        clash = coverage(on.astype(np.int8), off)
         if clash.any():
             i, k = np.argwhere(clash)[0]
             raise InputError(
@@ -137,12 +172,40 @@ def literal_table(problem: Problem) -> LiteralTable:
                         solid_leaves=bool(problem.meta.get("solid_leaves", False)))
 
 
-def _mismatches(cubes: np.ndarray, minterms: np.ndarray) -> np.ndarray:
-    """``(n, q) int``: number of the cubes' literals each minterm violates."""
-    care_true = (cubes == 1).astype(np.float32)
-    care_false = (cubes == 0).astype(np.float32)
-    mt = minterms.astype(np.float32)
-    return np.rint(care_true @ (1.0 - mt).T + care_false @ mt.T).astype(np.int32)
+def _packed(rows: np.ndarray) -> np.ndarray:
+    """``(k, w) uint64``: each ``(q,)`` bool row as bits, column ``i`` at bit ``i % 64`` of word ``i // 64``."""
+    k, q = rows.shape
+    packed = np.zeros((k, 8 * max(-(-q // 64), 1)), np.uint8)
+    packed[:, : -(-q // 8)] = np.packbits(rows, axis=1, bitorder="little")
+    return packed.view("<u8")
+
+
+def _contained_bits(cubes: np.ndarray, minterms: np.ndarray) -> np.ndarray:
+    """``(n, w) uint64``: the minterms each cube contains, packed as by :func:`_packed`.
+
+    Per atom, the minterms where it is false, true, or anything (``ABSENT``, index -1)
+    are one packed row each, so a cube's minterms are the AND over its atoms of the
+    row its value picks: exact integer logic, 64 minterms an operation, and no BLAS
+    product (a float product's threads, competing for the cores with other work,
+    slowed prime generation several-fold).
+    """
+    columns = np.asarray(minterms, dtype=bool).T
+    everything = np.ones_like(columns)
+    by_value = np.stack([_packed(~columns), _packed(columns), _packed(everything)], axis=1)  # (a, 3, w)
+    bits = np.repeat(_packed(np.ones((1, len(minterms)), bool)), len(cubes), axis=0)
+    for j in range(columns.shape[0]):
+        bits &= by_value[j][cubes[:, j]]
+    return bits
+
+
+def _unpacked(bits: np.ndarray, q: int) -> np.ndarray:
+    """``(n, q) bool`` from ``(n, w)`` packed rows."""
+    return np.unpackbits(bits.view(np.uint8), axis=1, count=q, bitorder="little").view(bool)
+
+
+def _block_rows(minterms: np.ndarray) -> int:
+    """Cubes per block so that a block's packed minterm rows stay within ``_BLOCK`` bytes."""
+    return max(1, _BLOCK // (8 * max(-(-len(minterms) // 64), 1)))
 
 
 def contains_any(cubes: np.ndarray, minterms: np.ndarray) -> np.ndarray:
@@ -157,18 +220,20 @@ def contains_any(cubes: np.ndarray, minterms: np.ndarray) -> np.ndarray:
     result = np.zeros(n, dtype=bool)
     if n == 0 or len(minterms) == 0:
         return result
-    step = max(1, _BLOCK // max(len(minterms), 1))
+    step = _block_rows(minterms)
     for start in range(0, n, step):
-        result[start : start + step] = (_mismatches(cubes[start : start + step], minterms) == 0).any(axis=1)
+        result[start : start + step] = _contained_bits(cubes[start : start + step], minterms).any(axis=1)
     return result
 
 
 def coverage(cubes: np.ndarray, minterms: np.ndarray) -> np.ndarray:
     """``(n, q) bool``: ``coverage[i, j]`` iff cube ``i`` contains minterm ``j``."""
     result = np.zeros((len(cubes), len(minterms)), dtype=bool)
-    step = max(1, _BLOCK // max(len(minterms), 1))
+    if len(minterms) == 0:
+        return result
+    step = _block_rows(minterms)
     for start in range(0, len(cubes), step):
-        result[start : start + step] = _mismatches(cubes[start : start + step], minterms) == 0
+        result[start : start + step] = _unpacked(_contained_bits(cubes[start : start + step], minterms), len(minterms))
     return result
 
 
@@ -254,13 +319,16 @@ def _extension_literals(cubes: np.ndarray, on: np.ndarray) -> tuple[np.ndarray, 
     """``(n, a) bool`` twice: some positive minterm in the cube has the atom true / false."""
     has_true = np.zeros(cubes.shape, dtype=bool)
     has_false = np.zeros(cubes.shape, dtype=bool)
-    on_true = on.astype(np.float32)
-    on_false = (~on).astype(np.float32)
-    step = max(1, _BLOCK // max(len(on), 1))
+    if len(on) == 0:
+        return has_true, has_false
+    on_true = _packed(on.T)
+    on_false = _packed(~on.T)
+    step = _block_rows(on)
     for start in range(0, len(cubes), step):
-        covered = coverage(cubes[start : start + step], on).astype(np.float32)
-        has_true[start : start + step] = covered @ on_true > 0
-        has_false[start : start + step] = covered @ on_false > 0
+        covered = _contained_bits(cubes[start : start + step], on)
+        for j in range(on.shape[1]):
+            has_true[start : start + step, j] = (covered & on_true[j]).any(axis=1)
+            has_false[start : start + step, j] = (covered & on_false[j]).any(axis=1)
     return has_true, has_false
 
 
@@ -379,6 +447,7 @@ __all__ = [
     "LiteralTable",
     "problem_atoms",
     "atom_columns",
+    "unique_rows",
     "literal_table",
     "contains_any",
     "coverage",
