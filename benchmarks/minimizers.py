@@ -13,6 +13,11 @@ and skips runs already there, so an interrupted run resumes):
 ``qubo``
     Set-cover instances (raw prime charts with at most 60 primes) from random windows
     of every tree's CIT problem: simulated annealing against the exact optimum.
+``table2``
+    The direct runs of the four Table 2 pairs (``TABLE2_PAIRS``, data set 1) again,
+    ``--runs`` times each on an otherwise idle machine, the median kept
+    (``minimizers.table2.jsonl``; the report prefers it to the single timing of the
+    ``inflated`` part, which runs next to the pipeline and is noisier).
 ``report``
     Reads the JSON lines and writes ``benchmarks/results/minimizers.json``,
     ``minimizers.md`` and ``minimizers.png``.
@@ -21,6 +26,7 @@ Usage::
 
     python benchmarks/minimizers.py inflated --data ../shared/benchmarks/inversecsg
     python benchmarks/minimizers.py shipped --data ../shared/benchmarks/inversecsg
+    python benchmarks/minimizers.py table2 --runs 5
     python benchmarks/minimizers.py report
 
 The benchmark data are read in place and never copied.
@@ -183,6 +189,37 @@ def run_inflated(args) -> None:
                                 append(qubo_out, inst)
 
 
+def run_table2(args) -> None:
+    """Median of ``args.runs`` direct runs per Table 2 pair and minimizer (appended afresh)."""
+    import statistics
+
+    out = RESULTS / "minimizers.table2.jsonl"
+    data = Path(args.data)
+    for paper_model, (name, _) in TABLE2_PAIRS.items():
+        path = data / name / "csg.scad"
+        if not path.exists():
+            print(f"{name}: no csg.scad under {data}, skipped", flush=True)
+            continue
+        original = read_scad(path)
+        inflated = inflate(original, DATA_SETS["1"], seed=args.seed).tree
+        problem = sample_tree(inflated, samples=args.samples, seed=args.seed)
+        for minimizer in args.minimizers:
+            seconds, outcomes = [], set()
+            for _ in range(args.runs):
+                start = time.monotonic()
+                direct = get_minimizer(minimizer).minimize(problem, seed=args.seed, time_limit=args.time_limit)
+                seconds.append(time.monotonic() - start)
+                outcomes.add((direct.nodes, is_valid(direct.tree, problem), bool(direct.timed_out)))
+            nodes, valid, timed_out = sorted(outcomes)[0]
+            row = {"key": f"{name}/ds1/{minimizer}", "paper_model": paper_model, "model": name, "minimizer": minimizer,
+                   "original_nodes": node_count(original), "cits": int(len(problem.labels)), "runs": args.runs,
+                   "seconds": seconds, "median_seconds": statistics.median(seconds), "nodes": nodes,
+                   "valid": valid, "timed_out": timed_out, "same_every_run": len(outcomes) == 1}
+            append(out, row)
+            print(f"{paper_model} ~ {name} {minimizer}: median {row['median_seconds'] * 1000:.1f} ms over {args.runs} "
+                  f"({', '.join(f'{t * 1000:.1f}' for t in seconds)}), {nodes} nodes", flush=True)
+
+
 def run_shipped(args) -> None:
     out = RESULTS / "minimizers.shipped.jsonl"
     done = done_keys(out)
@@ -273,6 +310,7 @@ def report(args) -> None:
     inflated = _rows(RESULTS / "minimizers.inflated.jsonl")
     shipped = _rows(RESULTS / "minimizers.shipped.jsonl")
     qubo = _rows(RESULTS / "minimizers.qubo.jsonl")
+    repeated = {r["key"]: r for r in _rows(RESULTS / "minimizers.table2.jsonl")}  # the last run of each key
     published = json.loads(PUBLISHED.read_text())["friedrich_2020"] if PUBLISHED.exists() else {}
     summary: dict = {"minimizers": list(MINIMIZERS), "inflated": {}, "shipped": {}, "qubo": {}, "table2": {}}
     lines = ["# Remaining-solid minimizers", ""]
@@ -326,7 +364,8 @@ def report(args) -> None:
     paper = published.get("table2_rso_ms_ds1", {})
     names = {"qm": "qm", "espresso": "espresso", "setcover-qubo": "set_cover_qubo", "ga": "ga"}
     lines += ["## Times next to the paper's Table 2 (data set 1, ms)", "",
-              "ours: minimizer on the inflated tree's whole CIT problem (`direct`) and inside the pipeline (`RSO`, 0 when decomposition leaves no remaining solid)", "",
+              "ours: minimizer on the inflated tree's whole CIT problem (`direct`: the median of the `table2` part's repeated runs; "
+              "`*`: the `inflated` part's single run) and inside the pipeline (`RSO`, 0 when decomposition leaves no remaining solid)", "",
               "| paper model (nodes) | our model (nodes) | minimizer | paper ms | ours direct ms | ours RSO ms | ratio direct/paper |",
               "|---|---|---|---|---|---|---|"]
     for pm, (ours, pn) in TABLE2_PAIRS.items():
@@ -335,11 +374,14 @@ def report(args) -> None:
             pv = paper.get(pm, {}).get(pk)
             if r is None:
                 continue
-            ratio = r["direct_seconds"] * 1000 / pv if pv else None
-            summary["table2"][f"{pm}/{k}"] = {"paper_ms": pv, "ours_direct_ms": r["direct_seconds"] * 1000,
+            again = repeated.get(f"{ours}/ds1/{k}")
+            direct_ms = (again["median_seconds"] if again else r["direct_seconds"]) * 1000
+            ratio = direct_ms / pv if pv else None
+            summary["table2"][f"{pm}/{k}"] = {"paper_ms": pv, "ours_direct_ms": direct_ms,
+                                               "ours_direct_source": f"median of {again['runs']} (table2)" if again else "inflated",
                                                "ours_rso_ms": r["rso_seconds"] * 1000, "our_model": ours, "ratio": ratio}
             lines.append(f"| {pm} ({pn}) | {ours} ({r['original_nodes']}) | {k} | {pv if pv is not None else '-'} | "
-                         f"{r['direct_seconds'] * 1000:.1f} | {r['rso_seconds'] * 1000:.1f} | {f'{ratio:.4f}' if ratio is not None else '-'} |")
+                         f"{direct_ms:.1f}{'' if again else ' *'} | {r['rso_seconds'] * 1000:.1f} | {f'{ratio:.4f}' if ratio is not None else '-'} |")
     lines.append("")
 
     # QUBO
@@ -451,7 +493,8 @@ def plot(inflated, shipped) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("part", choices=("inflated", "shipped", "qubo", "qubo-random", "report"))
+    parser.add_argument("part", choices=("inflated", "shipped", "qubo", "qubo-random", "table2", "report"))
+    parser.add_argument("--runs", type=int, default=5, help="repeats per pair and minimizer in the table2 part")
     parser.add_argument("--random-instances", type=int, default=40)
     parser.add_argument("--minimizers", nargs="+", default=list(MINIMIZERS), choices=MINIMIZERS,
                         help="minimizers to run in the shipped part (default all)")
@@ -462,7 +505,8 @@ def main(argv=None) -> int:
     parser.add_argument("--time-limit", type=float, default=30.0)
     args = parser.parse_args(argv)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    {"inflated": run_inflated, "shipped": run_shipped, "qubo": run_qubo, "qubo-random": run_qubo_random, "report": report}[args.part](args)
+    {"inflated": run_inflated, "shipped": run_shipped, "qubo": run_qubo, "qubo-random": run_qubo_random, "table2": run_table2,
+     "report": report}[args.part](args)
     return 0
 
 

@@ -109,3 +109,12 @@ def test_square_boundary_is_one_component_per_side():
     comp, n = components(graph, on_b)
     assert n == 4
     assert abs(graph.area[on_b].sum() - 8.0) < 1e-9  # axis-aligned: the staircase is exact
+
+
+def test_unique_pairs_matches_numpy_unique_rows():
+    from csgsynth.bsh.patches import _unique_pairs
+
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        pairs = rng.integers(0, int(rng.integers(1, 400)), size=(int(rng.integers(0, 200)), 2))
+        assert np.array_equal(_unique_pairs(pairs), np.unique(pairs, axis=0).reshape(-1, 2))

@@ -133,6 +133,14 @@ class PatchGraph:
         return self._cache[key]
 
 
+    def halfspace_face_centers(self, halfspace: int) -> np.ndarray:
+        """``(f, 3)`` centres of :meth:`halfspace_faces` (cached: sample placement asks often)."""
+        key = ("centers", int(halfspace))
+        if key not in self._cache:
+            self._cache[key] = self.arrangement.face_centers(self.halfspace_faces(halfspace)[0])
+        return self._cache[key]
+
+
 def _candidates(arr: Arrangement, a: np.ndarray, b: np.ndarray, column: np.ndarray, sense: np.ndarray) -> np.ndarray:
     """``(u, H) bool``: oriented halfspaces that allow cell ``a`` inside and ``b`` outside."""
     sa = arr.cell_signs[a][:, column]
@@ -177,8 +185,17 @@ def _edge_blocks(arr: Arrangement, face_slots: np.ndarray, slot_ids: np.ndarray)
                             id_pairs.append(np.stack([pi[good], pj[good]], axis=1))
     ids = np.concatenate(id_pairs) if id_pairs else np.zeros((0, 2), dtype=np.int64)
     faces = np.concatenate(face_pairs) if face_pairs else np.zeros((0, 2), dtype=np.int64)
-    ids = np.unique(np.sort(ids, axis=1), axis=0)
+    ids = _unique_pairs(np.sort(ids, axis=1))
     return ids.reshape(-1, 2), faces.reshape(-1, 2)
+
+
+def _unique_pairs(pairs: np.ndarray) -> np.ndarray:
+    """``np.unique(pairs, axis=0)`` for non-negative int pairs, through one 1D key per pair."""
+    if not len(pairs):
+        return pairs.reshape(0, 2)
+    base = int(pairs.max()) + 1
+    keys = np.unique(pairs[:, 0].astype(np.int64) * base + pairs[:, 1])
+    return np.stack([keys // base, keys % base], axis=1)
 
 
 def build_patches(arr: Arrangement, halfspace_column, halfspace_sense) -> PatchGraph:
