@@ -389,8 +389,10 @@ def plot(rows: list[dict], total: dict, path: Path) -> None:
 
 def report(rows: list[dict], args) -> dict:
     total = totals(rows)
+    # The per-part records stay in the JSON lines (they are most of their size); the
+    # summary keeps what the tables are made of.
     summary = {"command": "python benchmarks/backends.py " + " ".join(args.argv), "models": [r["model"] for r in rows],
-               "totals": total, "rows": rows}
+               "totals": total, "rows": [{k: v for k, v in r.items() if k != "segments"} for r in rows]}
     write_text(RESULTS / "backends.json", json.dumps(summary, indent=1, default=float) + "\n", force=True)
     text = markdown(rows, total, args)
     write_text(RESULTS / "backends.md", text, force=True)

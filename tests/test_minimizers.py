@@ -35,7 +35,6 @@ from csgsynth.synth.minimizers.implicants import (
     is_implicant,
     literal_table,
     prime_implicants,
-    unique_rows,
 )
 from csgsynth.synth.tree_sampling import sample_tree
 
@@ -231,12 +230,17 @@ def test_espresso_runs_in_process_only_when_small_with_time_to_spare(monkeypatch
     assert in_process.tree == in_child.tree
 
 
-def test_unique_rows_is_numpys_unique_over_rows():
+def test_literal_table_rows_are_numpys_unique_over_rows():
+    """The literal table deduplicates rows with ``group_signs``: its first rows and
+    their order are ``np.unique(axis=0)``'s."""
+    from csgsynth.geometry.cit import group_signs
+
     rng = np.random.default_rng(8)
     for n, a in [(0, 3), (4, 0), (1, 1), (40, 7), (60, 64), (30, 130)]:
         rows = rng.random((n, a)) < 0.5
         rows = np.concatenate([rows, rows[::2], rows[:3]])  # repeated rows, first seen early
-        distinct, first = unique_rows(rows)
+        first = group_signs(rows)[0]
+        distinct = rows[first]
         expected, expected_first = np.unique(rows, axis=0, return_index=True)
         assert np.array_equal(distinct, expected) and np.array_equal(first, expected_first), (n, a)
         assert len(distinct) == len({tuple(r) for r in rows})

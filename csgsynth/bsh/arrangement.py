@@ -93,14 +93,16 @@ class Grid:
         """``(n, 3)`` centres of the flat voxel indices ``voxels`` (default all)."""
         if voxels is None:
             voxels = np.arange(self.size)
-        ijk = self.ijk(voxels)
+        return self._centers_of(self.ijk(voxels))
+
+    def _centers_of(self, ijk: np.ndarray) -> np.ndarray:
         mids = self.mids
         return np.stack([mids[a][ijk[:, a]] for a in range(3)], axis=1)
 
     def face_centers(self, lo: np.ndarray, axis: np.ndarray) -> np.ndarray:
         """``(n, 3)`` centres of the faces between voxel ``lo`` and its next along ``axis``."""
-        out = self.centers(lo)
         ijk = self.ijk(lo)
+        out = self._centers_of(ijk)
         axis = np.broadcast_to(np.asarray(axis), (len(out),))
         for a in range(self.dims):
             rows = np.nonzero(axis == a)[0]
@@ -115,17 +117,6 @@ class Grid:
         w = np.stack([widths[a][ijk[:, a]] if a < self.dims else np.ones(len(ijk)) for a in range(3)], axis=1)
         w[np.arange(len(ijk)), axis] = 1.0
         return np.prod(w, axis=1)
-
-    def steps(self, lo: np.ndarray, axis: np.ndarray) -> np.ndarray:
-        """``(n,)`` distances between the centres of voxel ``lo`` and its next along ``axis``."""
-        ijk = self.ijk(lo)
-        axis = np.broadcast_to(np.asarray(axis), (len(ijk),))
-        mids = self.mids
-        out = np.empty(len(ijk))
-        for a in range(self.dims):
-            rows = np.nonzero(axis == a)[0]
-            out[rows] = mids[a][ijk[rows, a] + 1] - mids[a][ijk[rows, a]]
-        return out
 
     def domain(self) -> np.ndarray:
         """``(2, 3)`` box the voxels fill."""
@@ -158,6 +149,17 @@ def axis_plane_coordinates(surfaces, dims: int = 3) -> list[np.ndarray]:
                     if abs(abs(n[a]) - 1.0) <= _AXIS_TOL and np.all(np.abs(np.delete(n, a)) <= _AXIS_TOL):
                         coords.append(s.offset / n[a])
         out.append(np.unique(np.asarray(coords, dtype=float)))
+    return out
+
+
+def as_knots(knots) -> tuple[tuple[float, ...], ...]:
+    """``knots`` as three tuples of finite floats (x, y, z); InputError otherwise."""
+    try:
+        out = tuple(tuple(float(v) for v in axis) for axis in knots)
+    except (TypeError, ValueError):
+        out = None
+    if out is None or len(out) != 3 or not all(np.all(np.isfinite(axis)) for axis in out):
+        raise InputError(f"knots must be three lists of finite numbers (x, y, z), got {knots!r}")
     return out
 
 
@@ -216,15 +218,10 @@ def grid_for_box(bbox, resolution: int = DEFAULT_RESOLUTION, dims: int = 3, surf
     spacing = max(by_count, float(extent.max()) / (4 * int(resolution)))
     counts = np.ceil(extent / spacing - 1e-9).astype(int) + 2 * PAD_VOXELS
     mid = (box[0] + box[1]) / 2
-    if knots is None:
-        knots = axis_plane_coordinates(surfaces, dims)
-    elif len(knots) != 3:
-        raise InputError(f"knots must give three lists of coordinates (x, y, z), got {len(knots)}")
+    knots = axis_plane_coordinates(surfaces, dims) if knots is None else as_knots(knots)
     edges, used = [], []
     for a in range(3):
         values = np.unique(np.asarray(knots[a], dtype=float).reshape(-1))
-        if not np.all(np.isfinite(values)):
-            raise InputError(f"knots along axis {a} must be finite numbers")
         if a >= dims:
             used.append(())
             continue
@@ -402,6 +399,7 @@ __all__ = [
     "Grid",
     "grid_for_box",
     "axis_plane_coordinates",
+    "as_knots",
     "check_planar",
     "Arrangement",
     "voxel_signs",

@@ -29,7 +29,7 @@ import numpy as np
 from ..csg.surfaces import Surface, as_vec3, surface_from_params
 from ..errors import InputError
 from ..output import write_text
-from .arrangement import DEFAULT_RESOLUTION
+from .arrangement import DEFAULT_RESOLUTION, as_knots
 
 KIND = "csgsynth.bsh"
 VERSION = 1
@@ -90,12 +90,9 @@ class Bsh:
         object.__setattr__(self, "bbox", box)
         if self.knots is not None:
             try:
-                knots = tuple(tuple(float(v) for v in axis) for axis in self.knots)
-            except (TypeError, ValueError):
-                raise InputError(f"BSH knots must be three lists of numbers, got {self.knots!r}") from None
-            if len(knots) != 3 or not all(np.all(np.isfinite(axis)) for axis in knots):
-                raise InputError(f"BSH knots must be three lists of finite numbers (x, y, z), got {self.knots!r}")
-            object.__setattr__(self, "knots", knots)
+                object.__setattr__(self, "knots", as_knots(self.knots))
+            except InputError as exc:
+                raise InputError(f"BSH {exc}") from None
         if self.dims not in (2, 3):
             raise InputError(f"BSH dims must be 2 or 3, got {self.dims!r}")
         for i, h in enumerate(self.halfspaces):

@@ -132,7 +132,6 @@ class PatchGraph:
             self._cache[key] = (faces_all[order], patches_all[order])
         return self._cache[key]
 
-
     def halfspace_face_centers(self, halfspace: int) -> np.ndarray:
         """``(f, 3)`` centres of :meth:`halfspace_faces` (cached: sample placement asks often)."""
         key = ("centers", int(halfspace))
@@ -298,7 +297,7 @@ def _patch_areas(arr: Arrangement, face_patch: np.ndarray, candidates: np.ndarra
         lo_pts = grid.centers(arr.face_lo[faces])
         hi_pts = grid.centers(arr.face_hi[faces])
         weight = np.ones(len(faces))
-        steps = grid.steps(arr.face_lo[faces], arr.face_axis[faces])
+        steps = np.abs(hi_pts - lo_pts).sum(axis=1)  # the two centres differ along the face's axis only
         for h in np.unique(np.nonzero(cand)[1]):
             rows = np.nonzero(cand[:, h])[0]
             surface = arr.surfaces[column[h]]

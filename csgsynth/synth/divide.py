@@ -247,12 +247,10 @@ def _run_here(state, root, options, done, records) -> None:
             queue += _settle(path, part, _attempt(path, part), done, records)
         return
     pool = ProcessPoolExecutor(max_workers=options.jobs, initializer=_init_worker, initargs=(state,))
-    gave_up = False
-    try:
-        gave_up = _run_parallel(lambda path, part: pool.submit(_attempt, path, part), root, options, done, records,
-                                give_up=None)
+    try:  # no give-up time: local attempts are bounded by the deadline themselves
+        _run_parallel(lambda path, part: pool.submit(_attempt, path, part), root, options, done, records)
     finally:
-        pool.shutdown(wait=not gave_up, cancel_futures=True)
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _run_on_dask(state, root, options, done, records) -> None:

@@ -35,6 +35,7 @@ from ...csg.solids import Solid
 from ...csg.surfaces import Surface
 from ...csg.tree import EMPTY, EVERYTHING, Complement, Difference, Intersection, Leaf, Node, Union
 from ...errors import InputError
+from ...geometry.cit import group_signs
 from ...problem import Problem
 from ..naive import literal as surface_literal
 
@@ -105,40 +106,6 @@ def atom_columns(problem: Problem, atoms) -> np.ndarray:
     return columns
 
 
-def unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct rows in lexicographic order (False first) and where each first occurs.
-
-    What ``np.unique(rows, axis=0, return_index=True)`` returns for a bool array, but
-    sorted as packed integer words instead of row records (which numpy compares field
-    by field: most of the time of a literal table).
-
-    Parameters
-    ----------
-    rows : (n, a) bool
-
-    Returns
-    -------
-    distinct : (u, a) bool
-    first : (u,) int
-        ``distinct == rows[first]``, the first occurrence of each.
-    """
-    rows = np.asarray(rows, dtype=bool)
-    n, a = rows.shape
-    if n == 0 or a == 0:  # no rows, or every row equal (empty)
-        first = np.arange(min(n, 1))
-        return rows[first], first
-    packed = np.packbits(rows, axis=1)  # big bit order: column 0 is the most significant bit
-    words = np.zeros((n, -(-packed.shape[1] // 8) * 8), np.uint8)
-    words[:, : packed.shape[1]] = packed
-    keys = words.view(">u8")  # (n, w) words, the first the most significant
-    order = np.lexsort(keys.T[::-1])  # stable: equal rows stay in input order
-    ordered = keys[order]
-    starts = np.ones(n, dtype=bool)
-    starts[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
-    first = order[starts]
-    return rows[first], first
-
-
 def literal_table(problem: Problem) -> LiteralTable:
     """The literal table of ``problem``: constant and duplicate atoms dropped.
 
@@ -151,15 +118,14 @@ def literal_table(problem: Problem) -> LiteralTable:
     atoms = problem_atoms(problem)
     columns = atom_columns(problem, atoms)
     varying = columns.any(axis=0) & ~columns.all(axis=0)
-    _, first = unique_rows(columns.T)
+    first = group_signs(columns.T)[0]
     keep = np.zeros(len(atoms), dtype=bool)
     keep[first] = True
     keep &= varying
     kept = np.flatnonzero(keep)
     columns = columns[:, kept]
     labels = np.asarray(problem.labels, dtype=bool)
-    on = unique_rows(columns[labels])[0] if labels.any() else np.zeros((0, len(kept)), bool)
-    off = unique_rows(columns[~labels])[0] if (~labels).any() else np.zeros((0, len(kept)), bool)
+    on, off = _distinct(columns[labels]), _distinct(columns[~labels])
     if len(on) and len(off):
         clash = coverage(on.astype(np.int8), off)
         if clash.any():
@@ -170,6 +136,11 @@ def literal_table(problem: Problem) -> LiteralTable:
             )
     return LiteralTable(atoms=tuple(atoms[i] for i in kept), on=on, off=off,
                         solid_leaves=bool(problem.meta.get("solid_leaves", False)))
+
+
+def _distinct(rows: np.ndarray) -> np.ndarray:
+    """The distinct rows of an ``(n, a) bool`` array, in lexicographic order (False first)."""
+    return rows[group_signs(rows)[0]]
 
 
 def _packed(rows: np.ndarray) -> np.ndarray:
@@ -447,7 +418,6 @@ __all__ = [
     "LiteralTable",
     "problem_atoms",
     "atom_columns",
-    "unique_rows",
     "literal_table",
     "contains_any",
     "coverage",
