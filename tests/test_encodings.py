@@ -81,3 +81,45 @@ def test_template_rejects_bad_sizes():
         Template(3, 1)
     with pytest.raises(InputError):
         smallest_tree((), np.zeros((2, 1), bool), np.zeros(2, bool))
+
+
+def _reference_sample_clauses(template, pool, key, row, label):
+    """The sample block written out clause by clause from its definition (slow, obvious)."""
+    clauses = []
+    c = template.n_literals
+    for i in range(template.steps):
+        v = pool.id(("val", key, i))
+        ins = {slot: pool.id(("in", key, i, slot)) for slot in ("a", "b")}
+        for slot, x in ins.items():
+            for j in template.arguments(i):
+                s = pool.id(("arg", i, slot, j))
+                if j < c:
+                    clauses.append([-s, x] if row[j] else [-s, -x])
+                else:
+                    w = pool.id(("val", key, j - c))
+                    clauses += [[-s, -w, x], [-s, w, -x]]
+        a, b = ins["a"], ins["b"]
+        u, t, d, r = (pool.id(("op", i, name)) for name in ("union", "intersection", "difference", "reverse_difference"))
+        clauses += [[-u, -v, a, b], [-u, v, -a], [-u, v, -b]]
+        clauses += [[-t, -v, a], [-t, -v, b], [-t, v, -a, -b]]
+        clauses += [[-d, -v, a], [-d, -v, -b], [-d, v, -a, b]]
+        clauses += [[-r, -v, b], [-r, -v, -a], [-r, v, -b, a]]
+    root = pool.id(("val", key, template.steps - 1))
+    clauses.append([root] if label else [-root])
+    return clauses
+
+
+@pytest.mark.parametrize("leaves,literals", [(2, 1), (3, 4), (6, 9)])
+def test_sample_clauses_match_the_definition_with_the_same_numbering(leaves, literals):
+    rng = np.random.default_rng(leaves)
+    template = Template(literals, leaves)
+    _, fast_pool = sat.structure_cnf(template)
+    _, slow_pool = sat.structure_cnf(template)
+    ids = sat._StructureIds(template, fast_pool)
+    for key in range(5):
+        row = rng.random(literals) < 0.5
+        label = bool(key % 2)
+        fast = sat.sample_clauses(template, fast_pool, key, row, label, ids)
+        assert fast == _reference_sample_clauses(template, slow_pool, key, row, label)
+        assert fast_pool.top == slow_pool.top
+    assert sat.sample_cnf(template, fast_pool, "x", row, True).clauses == _reference_sample_clauses(template, slow_pool, "x", row, True)

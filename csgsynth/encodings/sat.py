@@ -110,36 +110,53 @@ def sample_cnf(template: Template, pool: IDPool, key, literal_row: np.ndarray, l
         Each literal's value at the sample.
     label : bool
     """
+    return CNF(from_clauses=sample_clauses(template, pool, key, literal_row, label, _StructureIds(template, pool)))
+
+
+class _StructureIds:
+    """The structure variables of a template, looked up once: ``arg[i][slot]``, ``op[i]``."""
+
+    def __init__(self, template: Template, pool: IDPool):
+        self.arg = [{slot: [pool.id(("arg", i, slot, j)) for j in template.arguments(i)] for slot in ("a", "b")}
+                    for i in range(template.steps)]
+        self.op = [[pool.id(("op", i, name)) for name in ("union", "intersection", "difference", "reverse_difference")]
+                   for i in range(template.steps)]
+
+
+def sample_clauses(template: Template, pool: IDPool, key, literal_row: np.ndarray, label: bool,
+                   ids: _StructureIds) -> list[list[int]]:
+    """The clauses of :func:`sample_cnf` as a plain list (what an incremental session adds).
+
+    Built without a ``CNF`` object (whose per-clause bookkeeping cost more than the
+    solving on large parts); the clauses and the new variables' numbering are those
+    of ``sample_cnf``.
+    """
     row = np.asarray(literal_row, bool)
     if row.shape != (template.n_literals,):
         raise SolverError(f"sample row has shape {row.shape}, template has {template.n_literals} literals")
-    cnf = CNF()
+    truth = row.tolist()
     c = template.n_literals
-    val = lambda i: pool.id(("val", key, i))  # noqa: E731
+    clauses: list[list[int]] = []
+    add = clauses.append
+    vals: list[int] = []
     for i in range(template.steps):
-        v = val(i)
-        ins = {slot: pool.id(("in", key, i, slot)) for slot in ("a", "b")}
-        for slot, x in ins.items():
-            for j in template.arguments(i):
-                s = pool.id(("arg", i, slot, j))
-                if j < c:
-                    cnf.append([-s, x] if row[j] else [-s, -x])
-                else:
-                    w = val(j - c)
-                    cnf.extend([[-s, -w, x], [-s, w, -x]])
-        a, b = ins["a"], ins["b"]
-        o = {name: pool.id(("op", i, name)) for name in OPERATORS}
-        u = o["union"]
-        cnf.extend([[-u, -v, a, b], [-u, v, -a], [-u, v, -b]])
-        t = o["intersection"]
-        cnf.extend([[-t, -v, a], [-t, -v, b], [-t, v, -a, -b]])
-        d = o["difference"]
-        cnf.extend([[-d, -v, a], [-d, -v, -b], [-d, v, -a, b]])
-        r = o["reverse_difference"]
-        cnf.extend([[-r, -v, b], [-r, -v, -a], [-r, v, -b, a]])
-    root = val(template.steps - 1)
-    cnf.append([root] if label else [-root])
-    return cnf
+        v = pool.id(("val", key, i))
+        vals.append(v)
+        a = pool.id(("in", key, i, "a"))
+        b = pool.id(("in", key, i, "b"))
+        for x, args in ((a, ids.arg[i]["a"]), (b, ids.arg[i]["b"])):
+            for s, true in zip(args, truth):
+                add([-s, x] if true else [-s, -x])
+            for s, w in zip(args[c:], vals):
+                add([-s, -w, x])
+                add([-s, w, -x])
+        u, t, d, r = ids.op[i]
+        clauses += [[-u, -v, a, b], [-u, v, -a], [-u, v, -b],
+                    [-t, -v, a], [-t, -v, b], [-t, v, -a, -b],
+                    [-d, -v, a], [-d, -v, -b], [-d, v, -a, b],
+                    [-r, -v, b], [-r, -v, -a], [-r, v, -b, a]]
+    add([vals[-1]] if label else [-vals[-1]])
+    return clauses
 
 
 def decode(template: Template, pool: IDPool, model) -> tuple[Step, ...]:
@@ -177,10 +194,11 @@ class SatSession:
         self.template = template
         cnf, self.pool = structure_cnf(template)
         self._solver = Solver(name=solver, bootstrap_with=cnf.clauses)
+        self._ids = _StructureIds(template, self.pool)
         self._model = None
 
     def add_sample(self, key, literal_row: np.ndarray, label: bool) -> None:
-        self._solver.append_formula(sample_cnf(self.template, self.pool, key, literal_row, label).clauses)
+        self._solver.append_formula(sample_clauses(self.template, self.pool, key, literal_row, label, self._ids))
 
     @property
     def conflicts(self) -> int:
@@ -217,4 +235,4 @@ class SatSession:
         self._solver.delete()
 
 
-__all__ = ["structure_cnf", "sample_cnf", "decode", "SatSession", "CONFLICT_SLICE"]
+__all__ = ["structure_cnf", "sample_cnf", "sample_clauses", "decode", "SatSession", "CONFLICT_SLICE"]
