@@ -49,39 +49,39 @@ def structure_cnf(template: Template, pool: IDPool | None = None) -> tuple[CNF, 
         The pool (created if not given) holding every variable by its key.
     """
     pool = IDPool() if pool is None else pool
-    cnf = CNF()
+    clauses: list[list[int]] = []
     n, c = template.steps, template.n_literals
     op = lambda i, name: pool.id(("op", i, name))  # noqa: E731
     arg = lambda i, slot, j: pool.id(("arg", i, slot, j))  # noqa: E731
     used = lambda j, i: pool.id(("used", j, i))  # noqa: E731
     for i in range(n):
-        cnf.extend(_exactly_one([op(i, name) for name in OPERATORS], pool))
+        clauses.extend(_exactly_one([op(i, name) for name in OPERATORS], pool))
         ids = list(template.arguments(i))
-        cnf.extend(_exactly_one([arg(i, "a", j) for j in ids], pool))
-        cnf.extend(_exactly_one([arg(i, "b", j) for j in ids], pool))
+        clauses.extend(_exactly_one([arg(i, "a", j) for j in ids], pool))
+        clauses.extend(_exactly_one([arg(i, "b", j) for j in ids], pool))
         # a < b: commutative arguments ordered, no identical siblings.
-        cnf.append([-arg(i, "b", ids[0])])
-        cnf.append([-arg(i, "a", ids[-1])])
+        clauses.append([-arg(i, "b", ids[0])])
+        clauses.append([-arg(i, "a", ids[-1])])
         for j in ids:
-            cnf.append([-arg(i, "a", j)] + [arg(i, "b", k) for k in ids if k > j])
+            clauses.append([-arg(i, "a", j)] + [arg(i, "b", k) for k in ids if k > j])
     for j in range(n - 1):
         parents = range(j + 1, n)
         sid = template.step_id(j)
         for i in parents:
             a, b, u = arg(i, "a", sid), arg(i, "b", sid), used(j, i)
-            cnf.extend([[-a, u], [-b, u], [-u, a, b]])
-        cnf.extend(_exactly_one([used(j, i) for i in parents], pool))
+            clauses.extend([[-a, u], [-b, u], [-u, a, b]])
+        clauses.extend(_exactly_one([used(j, i) for i in parents], pool))
     # Reversed breadth-first numbering: the parent of step j+1 is not before j's.
     for j in range(n - 2):
         for i in range(j + 1, n):
             for earlier in range(j + 2, i):
-                cnf.append([-used(j, i), -used(j + 1, earlier)])
+                clauses.append([-used(j, i), -used(j + 1, earlier)])
     # Left-deep associative chains: no union of two unions (likewise intersections).
     for i in range(n):
         for j in range(i):
             for k in range(j + 1, i):
                 for name in COMMUTATIVE_CHAINS:
-                    cnf.append([
+                    clauses.append([
                         -op(i, name), -arg(i, "a", template.step_id(j)), -arg(i, "b", template.step_id(k)),
                         -op(j, name), -op(k, name),
                     ])
@@ -89,11 +89,13 @@ def structure_cnf(template: Template, pool: IDPool | None = None) -> tuple[CNF, 
     negation = template.complement_of()
     for i in range(n):
         for j, k in template.complements:
-            cnf.append([-arg(i, "a", j), -arg(i, "b", k)])
+            clauses.append([-arg(i, "a", j), -arg(i, "b", k)])
         for j in negation:
-            cnf.append([-op(i, "difference"), -arg(i, "b", j)])
-            cnf.append([-op(i, "reverse_difference"), -arg(i, "a", j)])
-    return cnf, pool
+            clauses.append([-op(i, "difference"), -arg(i, "b", j)])
+            clauses.append([-op(i, "reverse_difference"), -arg(i, "a", j)])
+    # by_ref: no copy; and no CNF.extend, which re-sorts a process-wide list of
+    # intervals that grows with every formula built (quadratic over a long run).
+    return CNF(from_clauses=clauses, by_ref=True), pool
 
 
 def sample_cnf(template: Template, pool: IDPool, key, literal_row: np.ndarray, label: bool) -> CNF:
@@ -110,7 +112,8 @@ def sample_cnf(template: Template, pool: IDPool, key, literal_row: np.ndarray, l
         Each literal's value at the sample.
     label : bool
     """
-    return CNF(from_clauses=sample_clauses(template, pool, key, literal_row, label, _StructureIds(template, pool)))
+    return CNF(from_clauses=sample_clauses(template, pool, key, literal_row, label, _StructureIds(template, pool)),
+               by_ref=True)
 
 
 class _StructureIds:
