@@ -571,6 +571,9 @@ def _algorithm1(positives: np.ndarray, columns: np.ndarray) -> Node:
     order = np.array(sorted(range(values.shape[1]), key=lambda j: (j not in preferred, j)), int)
     covered = np.zeros(len(positives), bool)
     terms: list[Node] = []
+    # Negatives each literal excludes: the first greedy choice of every term (the
+    # costly one, over all negatives), counted once for all terms.
+    excluded_by = len(negatives) - np.count_nonzero(values[negatives], axis=0)
     for i, p in enumerate(positives):
         if covered[i]:
             continue
@@ -578,7 +581,10 @@ def _algorithm1(positives: np.ndarray, columns: np.ndarray) -> Node:
         left = negatives
         chosen: list[int] = []
         while len(left):
-            excluded = (~values[np.ix_(left, candidates)]).sum(axis=0)
+            if chosen:
+                excluded = (~values[np.ix_(left, candidates)]).sum(axis=0)
+            else:
+                excluded = excluded_by[candidates]
             best = int(np.argmax(excluded))  # first maximum: the part's literals win ties
             if excluded[best] == 0:  # cannot happen for distinct CITs; keep the full term
                 return naive_tree(_state()["problem"], positives)
