@@ -25,7 +25,7 @@ import numpy as np
 from scipy.sparse import coo_array
 from scipy.sparse.csgraph import connected_components
 
-from ..csg.surfaces import Cylinder, Plane, Surface, evaluate_surfaces
+from ..csg.surfaces import Cylinder, Plane, Surface
 from ..errors import InputError
 
 # Voxel centres evaluated per batch, so (batch, k) floats stay small.
@@ -38,6 +38,9 @@ PAD_VOXELS = 2
 # is left to the voxel approximation (its slivers of patches would cost more samples and
 # graph cuts than its volume is worth; near-duplicate detected planes make most of them).
 MIN_KNOT_GAP = 0.25
+# Voxel centres this close to an axis-aligned cylinder (in voxels) are evaluated in
+# full: elsewhere its value on one cross-section gives the same sign.
+_TIE_BAND = 1e-6
 # A plane is normal to an axis when its other normal components are below this.
 _AXIS_TOL = 1e-9
 
@@ -299,13 +302,75 @@ class Arrangement:
         return self.grid.face_areas(self.face_lo[sel], self.face_axis[sel])
 
 
-def voxel_signs(surfaces, grid: Grid) -> np.ndarray:
-    """``(N, k) bool``: each voxel centre inside each surface's halfspace, evaluated in chunks."""
-    out = np.empty((grid.size, len(surfaces)), dtype=bool)
-    for start in range(0, grid.size, _CHUNK):
-        stop = min(start + _CHUNK, grid.size)
-        out[start:stop] = evaluate_surfaces(list(surfaces), grid.centers(np.arange(start, stop))) <= 0.0
-    return out
+def voxel_sign_rows(surfaces, grid: Grid) -> np.ndarray:
+    """``(k, N) bool``: row j tells which voxel centres are inside surface j.
+
+    The values are those of ``surface.f`` on the voxel centres, computed along the
+    grid's structure: a plane's value is a sum of one term per axis, and a cylinder
+    along an axis varies across it only, so it is evaluated on one slice of centres
+    (centres within :data:`_TIE_BAND` voxels of it are evaluated in full, so rounding
+    cannot flip a sign).
+    """
+    surfaces = list(surfaces)
+    rows = np.empty((len(surfaces), grid.size), dtype=bool)
+    mids = grid.mids
+    full = []
+    buffer = None
+    for j, s in enumerate(surfaces):
+        target = rows[j].reshape(grid.shape)
+        if isinstance(s, Plane):
+            # The terms of ``points @ normal`` in its order (a zero component adds 0), and
+            # ``x - offset <= 0`` is ``x <= offset`` in floating point.
+            terms = [s.normal[a] * _along(mids[a], a) for a in range(3) if s.normal[a] != 0.0]
+            partial = terms[0]
+            for term in terms[1:-1]:
+                partial = partial + term
+            if len(terms) == 1:
+                target[...] = partial <= s.offset
+                continue
+            if buffer is None:
+                buffer = np.empty(grid.shape)
+            value = np.add(partial, terms[-1], out=buffer if len(terms) == 3 else None)  # 3 terms: full shape
+            np.less_equal(value, s.offset, out=target)
+        elif isinstance(s, Cylinder) and s.axis.count(0.0) == 2 and grid.dims == 3:
+            axis = next(a for a in range(3) if s.axis[a] != 0.0)
+            across = [a for a in range(3) if a != axis]
+            section = np.meshgrid(mids[across[0]], mids[across[1]], indexing="ij")
+            points = np.full((section[0].size, 3), s.point[axis])
+            points[:, across[0]] = section[0].ravel()
+            points[:, across[1]] = section[1].ravel()
+            value = s.f(points).reshape(len(mids[across[0]]), len(mids[across[1]]))
+            value = np.expand_dims(value, axis)
+            target[...] = value <= 0.0
+            near = np.nonzero(np.broadcast_to(np.abs(value) <= _TIE_BAND * grid.spacing, grid.shape).ravel())[0]
+            if len(near):
+                rows[j, near] = s.f(grid.centers(near)) <= 0.0
+        else:
+            full.append(j)
+    if full:
+        for start in range(0, grid.size, _CHUNK):
+            stop = min(start + _CHUNK, grid.size)
+            centers = grid.centers(np.arange(start, stop))
+            for j in full:
+                rows[j, start:stop] = surfaces[j].f(centers) <= 0.0
+    return rows
+
+
+def _along(values: np.ndarray, axis: int) -> np.ndarray:
+    """``values`` shaped to broadcast along ``axis`` of the voxel array."""
+    shape = [1, 1, 1]
+    shape[axis] = -1
+    return values.reshape(shape)
+
+
+def voxel_signs(surfaces, grid: Grid, rows: np.ndarray | None = None) -> np.ndarray:
+    """``(N, k) bool``: each voxel centre inside each surface's halfspace.
+
+    ``rows`` is a precomputed :func:`voxel_sign_rows` (its transpose is returned).
+    """
+    if rows is None:
+        rows = voxel_sign_rows(surfaces, grid)
+    return np.ascontiguousarray(rows.T)
 
 
 def _axis_pairs(shape: tuple[int, ...], axis: int) -> tuple[np.ndarray, np.ndarray]:
@@ -318,15 +383,27 @@ def _axis_pairs(shape: tuple[int, ...], axis: int) -> tuple[np.ndarray, np.ndarr
     return index[tuple(lo)].ravel(), index[tuple(hi)].ravel()
 
 
-def build_arrangement(surfaces, grid: Grid, signs: np.ndarray | None = None) -> Arrangement:
+def _pack_rows(rows: np.ndarray) -> np.ndarray:
+    """``(ceil(k / 8), N) uint8``: eight sign rows per byte row (``packbits(rows, axis=0)``,
+    which is far slower on rows this long)."""
+    k, n = rows.shape
+    packed = np.zeros(((k + 7) // 8, n), dtype=np.uint8)
+    bits = np.empty(n, dtype=np.uint8)
+    for j in range(k):
+        np.left_shift(rows[j].view(np.uint8), 7 - j % 8, out=bits)
+        np.bitwise_or(packed[j // 8], bits, out=packed[j // 8])
+    return packed
+
+
+def build_arrangement(surfaces, grid: Grid, rows: np.ndarray | None = None) -> Arrangement:
     """The voxel arrangement of ``surfaces`` on ``grid``.
 
     Parameters
     ----------
     surfaces : sequence of Surface, length k
     grid : Grid
-    signs : (N, k) bool, optional
-        Precomputed :func:`voxel_signs`.
+    rows : (k, N) bool, optional
+        Precomputed :func:`voxel_sign_rows`.
 
     Returns
     -------
@@ -337,24 +414,23 @@ def build_arrangement(surfaces, grid: Grid, signs: np.ndarray | None = None) -> 
     surfaces = tuple(surfaces)
     if grid.dims == 2:
         check_planar(surfaces)
-    if signs is None:
-        signs = voxel_signs(surfaces, grid)
+    if rows is None:
+        rows = voxel_sign_rows(surfaces, grid)
     n = grid.size
-    if signs.shape[1]:
-        packed = np.ascontiguousarray(np.packbits(signs, axis=1))
-        keys = packed.view(np.dtype((np.void, packed.shape[1]))).ravel()
-        _, sign_id = np.unique(keys, return_inverse=True)
-        sign_id = sign_id.ravel()
-    else:
-        sign_id = np.zeros(n, dtype=np.int64)
+    # Two neighbours share a cell when their packed sign vectors agree byte for byte.
+    packed = _pack_rows(rows).reshape((-1,) + grid.shape)
     pairs = [_axis_pairs(grid.shape, a) for a in range(grid.dims)]
-    rows, cols = [], []
-    for lo, hi in pairs:
-        same = sign_id[lo] == sign_id[hi]
-        rows.append(lo[same])
-        cols.append(hi[same])
-    r = np.concatenate(rows)
-    c = np.concatenate(cols)
+    r, c = [], []
+    for a, (lo, hi) in enumerate(pairs):
+        first_part = [slice(None)] * 4
+        second_part = [slice(None)] * 4
+        first_part[a + 1] = slice(0, -1)
+        second_part[a + 1] = slice(1, None)
+        same = np.all(packed[tuple(first_part)] == packed[tuple(second_part)], axis=0).ravel()
+        r.append(lo[same])
+        c.append(hi[same])
+    r = np.concatenate(r)
+    c = np.concatenate(c)
     graph = coo_array((np.ones(len(r), dtype=np.int8), (r, c)), shape=(n, n)).tocsr()
     _, component = connected_components(graph, directed=False)
     # Renumber cells by first voxel: independent of scipy's internal order.
@@ -384,7 +460,7 @@ def build_arrangement(surfaces, grid: Grid, signs: np.ndarray | None = None) -> 
         grid=grid,
         surfaces=surfaces,
         voxel_cell=voxel_cell,
-        cell_signs=signs[first],
+        cell_signs=np.ascontiguousarray(rows[:, first].T),
         cell_voxels=cell_voxels,
         cell_border=cell_border,
         face_lo=np.concatenate(face_lo),
@@ -402,6 +478,7 @@ __all__ = [
     "as_knots",
     "check_planar",
     "Arrangement",
+    "voxel_sign_rows",
     "voxel_signs",
     "build_arrangement",
 ]

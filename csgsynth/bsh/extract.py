@@ -121,24 +121,41 @@ def _flow_matrix(model: _CutModel):
     return cap, slot
 
 
-def _min_cut(model: _CutModel, graph: PatchGraph, removed: frozenset) -> np.ndarray:
-    """Cells on the source side of a minimum cut (inside), ``(m,) bool``."""
+def _min_cut(model: _CutModel, removed: frozenset, warm: tuple | None = None):
+    """Cells on the source side of a minimum cut (inside), ``(m,) bool``, and the residual
+    capacities of the maximum flow found (CSR, int32).
+
+    ``warm`` is ``(removed set, residual)`` of a cut whose removed set is a subset of
+    ``removed``: marking more patches only raises capacities, so that flow stays
+    feasible and is augmented instead of recomputed. The source side is the set of
+    nodes the source reaches in the residual graph, the same for every maximum flow
+    (the smallest minimum cut), so a warm start gives the labels of a cold one.
+    """
     if model.matrix is None:
         object.__setattr__(model, "matrix", _flow_matrix(model))
     base, slot = model.matrix
     n = model.n_nodes
-    cap = base
-    if removed:
-        cap = base.copy()
-        cap.data[slot[np.fromiter(removed, dtype=np.int64)]] = model.infinity
-    flow = maximum_flow(cap, n - 2, n - 1).flow
-    residual = (cap - flow).tocsr()
-    residual.data = (residual.data > 0).astype(np.int8)
+    if warm is None:
+        start = base
+        if removed:
+            start = base.copy()
+            start.data[slot[np.fromiter(removed, dtype=np.int64)]] = model.infinity
+    else:
+        warm_removed, start = warm
+        extra = np.fromiter(removed - warm_removed, dtype=np.int64)
+        if len(extra):
+            raise_by = (model.infinity - model.patch_units[extra]).astype(np.int32)
+            start = (start + coo_array((raise_by, (model.rows[extra], model.cols[extra])), shape=(n, n)).tocsr()).tocsr()
+    flow = maximum_flow(start, n - 2, n - 1).flow
+    residual = (start - flow).tocsr()
     residual.eliminate_zeros()
-    order = breadth_first_order(residual, n - 2, directed=True, return_predecessors=False)
+    reach = residual.copy()
+    reach.data = (reach.data > 0).astype(np.int8)
+    reach.eliminate_zeros()
+    order = breadth_first_order(reach, n - 2, directed=True, return_predecessors=False)
     inside = np.zeros(n, dtype=bool)
     inside[order] = True
-    return inside[: n - 2]
+    return inside[: n - 2], residual
 
 
 def boundary_of(graph: PatchGraph, labels: np.ndarray) -> np.ndarray:
@@ -261,14 +278,29 @@ def extract(
     limit = graph.n_patches + 1 if max_steps is None else int(max_steps)
     counter = {"cuts": 0}
 
+    # Residual capacities of the maximum flows of expanded states (removed set -> CSR):
+    # a child's cut starts from its parent's flow. Children's own are not kept (a step
+    # can evaluate thousands); one that is expanded in turn gets its flow again.
+    residuals: dict[frozenset, object] = {}
+    expanding: list = [None]
+
+    def warm_start(removed: frozenset):
+        parent = expanding[0]
+        if parent is not None and parent in residuals and parent <= removed:
+            return parent, residuals[parent]
+        return None
+
     def state(removed: frozenset) -> _State:
         if max_cuts is not None and counter["cuts"] >= max_cuts and counter["cuts"]:
             raise _OutOfCuts
         counter["cuts"] += 1
-        labels = _min_cut(model, graph, removed)
+        parent = warm_start(removed)
+        labels, residual = _min_cut(model, removed, parent)
+        if expanding[0] is None:
+            residuals[removed] = residual
         on_b = boundary_of(graph, labels)
         cost = int(model.lam * np.count_nonzero(~on_b[patch]) + model.patch_units[on_b].sum())
-        return _State((cost, tuple(sorted(removed))), removed, labels, on_b)
+        return _State((cost, tuple(sorted(removed))), removed, labels, on_b, None if parent is None else parent[0])
 
     start = frozenset(int(p) for p in start) - frozenset(int(p) for p in patch)
     current = state(start)
@@ -282,6 +314,15 @@ def extract(
         if not found or steps >= limit or (max_cuts is not None and counter["cuts"] >= max_cuts):
             break
         steps += 1
+        if current.removed not in residuals:  # not counted: the search is the same without it
+            warm = (current.parent, residuals[current.parent]) if current.parent in residuals else None
+            residuals[current.removed] = _min_cut(model, current.removed, warm)[1]
+        if beam_width == 1:  # the next state is a child of this one
+            residuals = {current.removed: residuals[current.removed]}
+        elif len(residuals) > 2 * beam_width + 1:
+            for key in list(residuals)[: len(residuals) - 2 * beam_width - 1]:
+                residuals.pop(key)
+        expanding[0] = current.removed
         children = [extra for extra in _removable_sets(graph, current.on_boundary, found) if not extra <= current.removed]
         try:
             if beam_width == 1:
@@ -314,6 +355,7 @@ class _State:
     removed: frozenset
     labels: np.ndarray
     on_boundary: np.ndarray
+    parent: frozenset | None = None  # removed set of the cut this one was warm-started from
 
 
 def _lazy_best(children, removed: frozenset, bounds: dict, seen: set, state) -> list:

@@ -21,10 +21,11 @@ from scipy.sparse import coo_array
 from scipy.sparse.csgraph import dijkstra
 
 from ..csg.evaluate import bounds as tree_bounds
-from ..csg.evaluate import inside as tree_inside
 from ..csg.evaluate import surfaces as tree_surfaces
+from ..csg.surfaces import Surface
+from ..csg.tree import Complement, Difference, Intersection, Leaf, Union, walk
 from ..errors import InputError
-from .arrangement import DEFAULT_RESOLUTION, build_arrangement, grid_for_box, voxel_signs
+from .arrangement import DEFAULT_RESOLUTION, build_arrangement, grid_for_box, voxel_sign_rows
 from .extract import Extraction, boundary_of, extract
 from .format import BOUNDARY_TOLERANCE, Bsh, Sample
 from .patches import PatchGraph, build_patches, components
@@ -85,11 +86,48 @@ class Generation:
     impure_voxels: int
 
 
-def _voxel_labels(tree, grid) -> np.ndarray:
-    out = np.empty(grid.size, dtype=bool)
-    for start in range(0, grid.size, _CHUNK):
-        stop = min(start + _CHUNK, grid.size)
-        out[start:stop] = tree_inside(tree, grid.centers(np.arange(start, stop)))
+def _voxel_labels(tree, surfaces, rows: np.ndarray) -> np.ndarray:
+    """``(N,) bool``: the tree's label of every voxel centre, from the surfaces' signs.
+
+    ``rows`` is :func:`~csgsynth.bsh.arrangement.voxel_sign_rows` of ``surfaces``, the
+    tree's distinct surfaces: the tree is evaluated on the signs instead of the points
+    (as ``csg.evaluate.inside`` does, chunk by chunk, memoized per node).
+    """
+    row = {s: j for j, s in enumerate(surfaces)}
+    nodes = list(walk(tree))
+    # A solid's halfspaces are rebuilt by every halfspaces() call: once per leaf here.
+    solid_rows = {
+        id(node): [row[h] for h in node.primitive.halfspaces()]
+        for node in nodes
+        if isinstance(node, Leaf) and not isinstance(node.primitive, Surface)
+    }
+    n = rows.shape[1]
+    out = np.empty(n, dtype=bool)
+    for start in range(0, n, _CHUNK):
+        signs = rows[:, start : start + _CHUNK]
+        size = signs.shape[1]
+        memo: dict[int, np.ndarray] = {}
+        for node in nodes:
+            if isinstance(node, Leaf):
+                prim = node.primitive
+                if isinstance(prim, Surface):
+                    result = signs[row[prim]]
+                else:
+                    result = np.logical_and.reduce([signs[j] for j in solid_rows[id(node)]])
+            else:
+                kids = [memo[id(c)] for c in node.children]
+                if isinstance(node, Complement):
+                    result = ~kids[0]
+                elif isinstance(node, Union):
+                    result = np.logical_or.reduce(kids) if kids else np.zeros(size, bool)
+                elif isinstance(node, Intersection):
+                    result = np.logical_and.reduce(kids) if kids else np.ones(size, bool)
+                elif isinstance(node, Difference):
+                    result = kids[0] & ~np.logical_or.reduce(kids[1:]) if len(kids) > 1 else kids[0]
+                else:  # pragma: no cover - every node type is handled above
+                    raise TypeError(f"unknown node type {type(node).__name__}")
+            memo[id(node)] = result
+        out[start : start + size] = memo[id(nodes[-1])]
     return out
 
 
@@ -112,6 +150,26 @@ def _boundary_halfspaces(arr, labels: np.ndarray) -> list[tuple[int, int]]:
         if not any((int(c), int(sense[f, c])) in chosen for c in cols):
             chosen.add((int(cols[0]), int(sense[f, cols[0]])))
     return sorted(chosen)
+
+
+def _owning_halfspaces(arr, labels: np.ndarray, column: np.ndarray, sense: np.ndarray) -> list[int]:
+    """Oriented halfspaces that are the only candidate of some boundary face of ``labels``.
+
+    These are the halfspaces with a component on the boundary (the owners of its
+    patches, as :func:`~csgsynth.bsh.patches.build_patches` finds them); computed from
+    the cells alone, without the patch graph.
+    """
+    lo, hi = arr.face_cells
+    on = labels[lo] != labels[hi]
+    inner = np.where(labels[lo], lo, hi)[on]
+    outer = np.where(labels[lo], hi, lo)[on]
+    pairs = np.unique(inner.astype(np.int64) * arr.n_cells + outer)
+    inner, outer = pairs // arr.n_cells, pairs % arr.n_cells
+    sa = arr.cell_signs[inner][:, column]
+    sb = arr.cell_signs[outer][:, column]
+    candidates = (sa != sb) & (sa == (sense > 0)[None, :])
+    single = candidates.sum(axis=1) == 1
+    return sorted(set(np.argmax(candidates[single], axis=1).tolist()))
 
 
 def _on_boundary_faces(graph: PatchGraph, labels: np.ndarray) -> np.ndarray:
@@ -158,6 +216,18 @@ def _interior_order(graph: PatchGraph, group: np.ndarray) -> np.ndarray:
     return dist
 
 
+def _grouped(group: np.ndarray):
+    """A function from a group id to ``np.nonzero(group == id)[0]``, sorting ``group`` once."""
+    order = np.argsort(group, kind="stable")
+    ordered = group[order]
+
+    def members(value) -> np.ndarray:
+        lo, hi = np.searchsorted(ordered, [value, value + 1])
+        return order[lo:hi]
+
+    return members
+
+
 class _Placer:
     """Sample points on faces, checked to land on the intended patch."""
 
@@ -186,7 +256,7 @@ class _Placer:
         return None
 
 
-def _generate(oriented, surfaces, grid, all_signs, truth, box, resolution, dims, beam_width, max_iterations,
+def _generate(oriented, surfaces, grid, all_rows, truth, box, resolution, dims, beam_width, max_iterations,
               cut_budget, last):
     """Samples for the oriented halfspaces ``oriented`` (``(column, sense)`` into ``surfaces``).
 
@@ -196,11 +266,18 @@ def _generate(oriented, surfaces, grid, all_signs, truth, box, resolution, dims,
     columns = sorted({c for c, _ in oriented})
     new_col = {c: i for i, c in enumerate(columns)}
     kept = [surfaces[c] for c in columns]
-    arr = build_arrangement(kept, grid, all_signs[:, columns])
-    graph = build_patches(arr, [new_col[c] for c, _ in oriented], [s for _, s in oriented])
+    arr = build_arrangement(kept, grid, all_rows[columns])
+    column = np.array([new_col[c] for c, _ in oriented], dtype=np.int64)
+    sense = np.array([s for _, s in oriented], dtype=np.int64)
     votes = np.bincount(arr.voxel_cell, weights=truth, minlength=arr.n_cells)
     target = votes * 2 > arr.cell_voxels
     target &= ~arr.cell_border
+    owning = _owning_halfspaces(arr, target, column, sense)
+    if len(owning) < len(oriented) and not last:
+        # A halfspace that owns no face of the target boundary has no component, so no
+        # sample: drop it before building the patch graph (see step 2).
+        return None, [oriented[h] for h in owning]
+    graph = build_patches(arr, column, sense)
     impure = int(np.count_nonzero(truth != target[arr.voxel_cell]))
     target_b = boundary_of(graph, target)
     forbidden = graph.forbidden
@@ -223,8 +300,9 @@ def _generate(oriented, surfaces, grid, all_signs, truth, box, resolution, dims,
     face_comp[owned_face] = member_comp[ids[face_patch[owned_face], graph.owner[face_patch[owned_face]]]]
     depth = _interior_order(graph, face_comp)
     n_components = 0
+    faces_of_comp = _grouped(face_comp)
     for c in np.unique(face_comp[face_comp >= 0]):
-        faces = np.nonzero(face_comp == c)[0]
+        faces = faces_of_comp(c)
         n_components += 1
         h = int(graph.owner[face_patch[faces[0]]])
         placed = placer.place(faces, depth, face_patch, h)
@@ -245,6 +323,7 @@ def _generate(oriented, surfaces, grid, all_signs, truth, box, resolution, dims,
     limit = int(target_b.sum()) + 1 if max_iterations is None else int(max_iterations)
     iterations = 0
     tried: set[int] = set()
+    faces_of_patch = _grouped(face_patch)
     warm: frozenset = frozenset()
     cuts = 0
     while True:
@@ -276,7 +355,7 @@ def _generate(oriented, surfaces, grid, all_signs, truth, box, resolution, dims,
         order = np.argsort(-np.where(missed, graph.area, -np.inf), kind="stable")
         for p in order[: int(missed.sum())]:
             tried.add(int(p))
-            faces = np.nonzero(face_patch == p)[0]
+            faces = faces_of_patch(p)
             placed = placer.place(faces, patch_depth, face_patch, int(graph.owner[p]))
             if placed is not None:
                 points.append(placed[0])
@@ -362,13 +441,13 @@ def bsh_from_tree(
         box = np.asarray(bbox, dtype=float)
     surfaces = tree_surfaces(tree)
     grid = grid_for_box(box, resolution, dims, surfaces)
-    truth = _voxel_labels(tree, grid)
-    signs = voxel_signs(surfaces, grid)
-    full = build_arrangement(surfaces, grid, signs)
+    rows = voxel_sign_rows(surfaces, grid)
+    truth = _voxel_labels(tree, surfaces, rows)
+    full = build_arrangement(surfaces, grid, rows)
     full_labels = np.bincount(full.voxel_cell, weights=truth, minlength=full.n_cells) * 2 > full.cell_voxels
     oriented = _boundary_halfspaces(full, full_labels)
     for round_ in range(_ROUNDS):
-        generation, oriented = _generate(oriented, surfaces, grid, signs, truth, box, resolution, dims, beam_width,
+        generation, oriented = _generate(oriented, surfaces, grid, rows, truth, box, resolution, dims, beam_width,
                                          max_iterations, cut_budget, last=round_ == _ROUNDS - 1)
         if generation is not None:
             return generation

@@ -30,9 +30,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.sparse import coo_array
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from .arrangement import Arrangement
+
+# Relative (and absolute) slack on the k-d tree's nearest distance within which face
+# centres are compared exactly, so ties break as a full scan breaks them.
+_NEAR_SLACK = 1e-9
+# Nearest-face queries per halfspace answered by a scan before building its k-d tree.
+_SCANS = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,9 +109,14 @@ class PatchGraph:
             member_patch, member_halfspace = np.nonzero(self.candidates)
             ids = np.full(self.candidates.shape, -1, dtype=np.int64)
             ids[member_patch, member_halfspace] = np.arange(len(member_patch))
-            p, q = self.patch_edges.T if len(self.patch_edges) else (np.zeros(0, int), np.zeros(0, int))
-            shared_edge, shared_hs = np.nonzero(self.candidates[p] & self.candidates[q])
-            edges = np.stack([ids[p[shared_edge], shared_hs], ids[q[shared_edge], shared_hs]], axis=1)
+            p = self.patch_edges[:, 0] if len(self.patch_edges) else np.zeros(0, np.int64)
+            q = self.patch_edges[:, 1] if len(self.patch_edges) else np.zeros(0, np.int64)
+            # Each edge once per membership of its first patch, kept where the second
+            # patch has that halfspace too (the order of nonzero(candidates[p] & ...)).
+            edge, first = _expand_members(self.candidates, p, member_patch)
+            second = ids[q[edge], member_halfspace[first]]
+            keep = second >= 0
+            edges = np.stack([first[keep], second[keep]], axis=1)
             self._cache["membership"] = (member_patch, member_halfspace, edges.reshape(-1, 2))
         return self._cache["membership"]
 
@@ -116,28 +128,71 @@ class PatchGraph:
         faces : (f,) int
         patches : (f,) int
         """
-        key = ("faces", int(halfspace))
-        if key not in self._cache:
-            both = self.face_patch
-            faces, side = [], []
-            for column in range(2):
-                patch = both[:, column]
-                ok = patch >= 0
-                ok[ok] = self.candidates[patch[ok], halfspace]
-                faces.append(np.nonzero(ok)[0])
-                side.append(patch[ok])
-            faces_all = np.concatenate(faces)
-            patches_all = np.concatenate(side)
-            order = np.argsort(faces_all, kind="stable")
-            self._cache[key] = (faces_all[order], patches_all[order])
-        return self._cache[key]
+        faces, patches, bounds = self._halfspace_faces()
+        lo, hi = bounds[int(halfspace)], bounds[int(halfspace) + 1]
+        return faces[lo:hi], patches[lo:hi]
 
     def halfspace_face_centers(self, halfspace: int) -> np.ndarray:
         """``(f, 3)`` centres of :meth:`halfspace_faces` (cached: sample placement asks often)."""
-        key = ("centers", int(halfspace))
+        if "centers" not in self._cache:
+            self._cache["centers"] = self.arrangement.face_centers(self._halfspace_faces()[0])
+        bounds = self._halfspace_faces()[2]
+        return self._cache["centers"][bounds[int(halfspace)] : bounds[int(halfspace) + 1]]
+
+    def nearest_faces(self, halfspace: int, points: np.ndarray) -> np.ndarray:
+        """``(n,) int``: index into :meth:`halfspace_faces` of the face centre nearest
+        each point (the first of equally near ones, as ``argmin`` over all of them).
+
+        The first few queries on a halfspace scan its centres; later ones use a k-d
+        tree of them (cached) for the two nearest, and where those are about as near,
+        compare every centre about as near by the squared distances a scan computes.
+        """
+        centers = self.halfspace_face_centers(halfspace)
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        asked = self._cache.setdefault(("asked", int(halfspace)), [0])
+        asked[0] += len(points)
+        if asked[0] <= _SCANS or len(centers) < 2:
+            out = np.empty(len(points), dtype=np.int64)
+            for r, point in enumerate(points):
+                d = centers - point
+                out[r] = int(np.argmin(np.einsum("ij,ij->i", d, d)))
+            return out
+        key = ("kdtree", int(halfspace))
         if key not in self._cache:
-            self._cache[key] = self.arrangement.face_centers(self.halfspace_faces(halfspace)[0])
-        return self._cache[key]
+            self._cache[key] = cKDTree(centers)
+        tree = self._cache[key]
+        dist, index = tree.query(points, k=2)
+        out = index[:, 0].astype(np.int64)
+        reach = dist[:, 0] * (1.0 + _NEAR_SLACK) + _NEAR_SLACK
+        for r in np.nonzero(dist[:, 1] <= reach)[0]:
+            rows = np.sort(np.asarray(tree.query_ball_point(points[r], reach[r]), dtype=np.int64))
+            d = centers[rows] - points[r]
+            out[r] = rows[int(np.argmin(np.einsum("ij,ij->i", d, d)))]
+        return out
+
+    def _halfspace_faces(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every (halfspace, face, patch) of :meth:`halfspace_faces` at once.
+
+        Returns faces and patches sorted by halfspace, then face, and the ``(H + 1,)``
+        bounds of each halfspace's run. A face lies on a halfspace in one direction at
+        most (the halfspace's inside is one of its two cells), so the runs are the
+        faces in increasing order.
+        """
+        if "faces" not in self._cache:
+            hs, faces, patches = [], [], []
+            member_patch, member_halfspace, _ = self.membership()
+            for column in range(2):
+                patch = self.face_patch[:, column]
+                face = np.nonzero(patch >= 0)[0]
+                row, member = _expand_members(self.candidates, patch[face], member_patch)
+                hs.append(member_halfspace[member])
+                faces.append(face[row])
+                patches.append(patch[face[row]])
+            hs, faces, patches = np.concatenate(hs), np.concatenate(faces), np.concatenate(patches)
+            order = np.argsort(hs * len(self.face_patch) + faces, kind="stable")
+            bounds = np.searchsorted(hs[order], np.arange(self.n_halfspaces + 1))
+            self._cache["faces"] = (faces[order], patches[order], bounds)
+        return self._cache["faces"]
 
 
 def _candidates(arr: Arrangement, a: np.ndarray, b: np.ndarray, column: np.ndarray, sense: np.ndarray) -> np.ndarray:
@@ -157,34 +212,36 @@ def _edge_blocks(arr: Arrangement, face_slots: np.ndarray, slot_ids: np.ndarray)
     """
     grid = arr.grid
     shape = grid.shape
-    index = np.arange(grid.size).reshape(shape)
-    id_pairs, face_pairs = [], []
+    slots = [np.asarray(face_slots[a]).reshape(shape) for a in range(grid.dims)]
+    face_pairs = []
     for a in range(grid.dims):
         for b in range(a + 1, grid.dims):
-            base = [slice(None)] * 3
-            base[a] = slice(0, -1)
-            base[b] = slice(0, -1)
-            v = index[tuple(base)].ravel()
-            step_a = int(np.prod(shape[a + 1:]))
-            step_b = int(np.prod(shape[b + 1:]))
-            around = np.stack(
-                [face_slots[a][v], face_slots[a][v + step_b], face_slots[b][v], face_slots[b][v + step_a]], axis=1
-            )
-            keep = (around >= 0).sum(axis=1) >= 2
-            around = around[keep]
+            # The four faces around the edge along the third axis at each voxel's corner:
+            # axis-a faces at the voxel and its b-neighbour, axis-b faces at the voxel and
+            # its a-neighbour (voxels in C order).
+            around = []
+            for axis, shift in ((a, None), (a, b), (b, None), (b, a)):
+                view = [slice(None)] * 3
+                view[a] = slice(0, -1)
+                view[b] = slice(0, -1)
+                if shift is not None:
+                    view[shift] = slice(1, None)
+                around.append(slots[axis][tuple(view)].ravel())
+            present = [f >= 0 for f in around]
             for i in range(4):
                 for j in range(i + 1, 4):
-                    ok = (around[:, i] >= 0) & (around[:, j] >= 0)
-                    fi, fj = around[ok, i], around[ok, j]
-                    face_pairs.append(np.stack([fi, fj], axis=1))
-                    for ci in range(slot_ids.shape[1]):
-                        for cj in range(slot_ids.shape[1]):
-                            pi, pj = slot_ids[fi, ci], slot_ids[fj, cj]
-                            good = (pi >= 0) & (pj >= 0) & (pi != pj)
-                            id_pairs.append(np.stack([pi[good], pj[good]], axis=1))
-    ids = np.concatenate(id_pairs) if id_pairs else np.zeros((0, 2), dtype=np.int64)
+                    ok = present[i] & present[j]
+                    face_pairs.append(np.stack([around[i][ok], around[j][ok]], axis=1))
     faces = np.concatenate(face_pairs) if face_pairs else np.zeros((0, 2), dtype=np.int64)
-    ids = _unique_pairs(np.sort(ids, axis=1))
+    fi, fj = faces[:, 0], faces[:, 1]
+    id_pairs = []
+    for ci in range(slot_ids.shape[1]):
+        for cj in range(slot_ids.shape[1]):
+            pi, pj = slot_ids[fi, ci], slot_ids[fj, cj]
+            good = (pi >= 0) & (pj >= 0) & (pi != pj)
+            pi, pj = pi[good], pj[good]
+            id_pairs.append(np.stack([np.minimum(pi, pj), np.maximum(pi, pj)], axis=1))
+    ids = _unique_pairs(np.concatenate(id_pairs)) if id_pairs else np.zeros((0, 2), dtype=np.int64)
     return ids.reshape(-1, 2), faces.reshape(-1, 2)
 
 
@@ -193,8 +250,32 @@ def _unique_pairs(pairs: np.ndarray) -> np.ndarray:
     if not len(pairs):
         return pairs.reshape(0, 2)
     base = int(pairs.max()) + 1
-    keys = np.unique(pairs[:, 0].astype(np.int64) * base + pairs[:, 1])
+    keys = _unique_ints(pairs[:, 0].astype(np.int64) * base + pairs[:, 1])
     return np.stack([keys // base, keys % base], axis=1)
+
+
+def _expand_members(candidates: np.ndarray, patches: np.ndarray, member_patch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.nonzero(candidates[patches])`` without the dense ``(n, H)`` rows.
+
+    ``member_patch`` is ``np.nonzero(candidates)[0]`` (sorted by patch, then halfspace).
+    Returns, for every candidate of every listed patch in that order, the index into
+    ``patches`` and the membership (an index into ``member_patch``).
+    """
+    count = np.bincount(member_patch, minlength=len(candidates))
+    start = np.cumsum(count) - count
+    per = count[patches]
+    row = np.repeat(np.arange(len(patches)), per)
+    offset = np.arange(len(row)) - np.repeat(np.cumsum(per) - per, per)
+    return row, start[patches[row]] + offset
+
+
+def _unique_ints(values: np.ndarray) -> np.ndarray:
+    """Sorted distinct values of an integer array (by sorting: numpy's hash-based
+    ``unique`` is far slower on millions of mostly distinct values)."""
+    ordered = np.sort(values)
+    keep = np.ones(len(ordered), dtype=bool)
+    keep[1:] = ordered[1:] != ordered[:-1]
+    return ordered[keep]
 
 
 def build_patches(arr: Arrangement, halfspace_column, halfspace_sense) -> PatchGraph:
@@ -219,10 +300,11 @@ def build_patches(arr: Arrangement, halfspace_column, halfspace_sense) -> PatchG
     if np.any(np.abs(sense) != 1):
         raise InputError(f"halfspace senses must be +1 or -1, got {sense.tolist()}")
     lo_cell, hi_cell = arr.face_cells
-    pair_key = np.stack([np.minimum(lo_cell, hi_cell), np.maximum(lo_cell, hi_cell)], axis=1)
-    pairs, face_pair = np.unique(pair_key, axis=0, return_inverse=True)
+    n_cells = np.int64(arr.n_cells)
+    pair_key = np.minimum(lo_cell, hi_cell).astype(np.int64) * n_cells + np.maximum(lo_cell, hi_cell)
+    pairs, face_pair = np.unique(pair_key, return_inverse=True)
     face_pair = face_pair.ravel()
-    a, b = pairs[:, 0], pairs[:, 1]
+    a, b = pairs // n_cells, pairs % n_cells
     cand_ab = _candidates(arr, a, b, column, sense)  # a inside, b outside
     cand_ba = _candidates(arr, b, a, column, sense)
     # Cells that differ on several surfaces meet where those boundaries cross inside a
@@ -285,12 +367,12 @@ def _patch_areas(arr: Arrangement, face_patch: np.ndarray, candidates: np.ndarra
     """
     grid = arr.grid
     area = np.zeros(n)
+    member_patch, member_halfspace = np.nonzero(candidates)
     for side in range(2):
         patch = face_patch[:, side]
         faces = np.nonzero(patch >= 0)[0]
         if not len(faces):
             continue
-        cand = candidates[patch[faces]]
         centers = arr.face_centers(faces)
         best = np.full(len(faces), -1, dtype=np.int64)
         best_dist = np.full(len(faces), np.inf)
@@ -298,8 +380,13 @@ def _patch_areas(arr: Arrangement, face_patch: np.ndarray, candidates: np.ndarra
         hi_pts = grid.centers(arr.face_hi[faces])
         weight = np.ones(len(faces))
         steps = np.abs(hi_pts - lo_pts).sum(axis=1)  # the two centres differ along the face's axis only
-        for h in np.unique(np.nonzero(cand)[1]):
-            rows = np.nonzero(cand[:, h])[0]
+        # (face, candidate) pairs grouped by candidate, faces in increasing order in each.
+        row_of, member = _expand_members(candidates, patch[faces], member_patch)
+        h_of = member_halfspace[member]
+        order = np.argsort(h_of, kind="stable")
+        row_of, h_of = row_of[order], h_of[order]
+        starts = np.flatnonzero(np.diff(h_of, prepend=-1))
+        for h, rows in zip(h_of[starts], np.split(row_of, starts[1:])):
             surface = arr.surfaces[column[h]]
             dist = np.abs(surface.f(centers[rows]))
             closer = dist < best_dist[rows]

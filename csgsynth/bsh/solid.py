@@ -216,10 +216,7 @@ def locate_samples(graph: PatchGraph, points: np.ndarray, halfspaces: np.ndarray
                 f"halfspace {arr.surfaces[graph.halfspace_column[h]].kind} of sample {int(rows[0])} has no patch in "
                 "the arrangement (its boundary misses the domain, or the grid is too coarse to resolve it)"
             )
-        centers = graph.halfspace_face_centers(int(h))
-        for r in rows:
-            d = np.einsum("ij,ij->i", centers - points[r], centers - points[r])
-            patches[r] = face_patch[int(np.argmin(d))]
+        patches[rows] = face_patch[graph.nearest_faces(int(h), points[rows])]
     return patches
 
 
