@@ -7,7 +7,7 @@ many leaves is evaluated once.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -66,10 +66,31 @@ def _surface_signs(surfaces: list[Surface], pts: np.ndarray) -> np.ndarray:
 
 
 def _inside_chunk(nodes: list[Node], surfaces: list[Surface], pts: np.ndarray) -> np.ndarray:
-    signs = _surface_signs(surfaces, pts)
+    return _evaluate_signs(nodes, {s: j for j, s in enumerate(surfaces)}, _surface_signs(surfaces, pts))
+
+
+def inside_signs(tree: Node, surfaces: Sequence[Surface], signs: np.ndarray, chunk: int = _CHUNK) -> np.ndarray:
+    """``inside`` from precomputed signs: row ``j`` of ``signs`` tells which points lie
+    inside ``surfaces[j]`` (``(k, n) bool``; every surface of ``tree`` must be listed).
+
+    For callers that know the signs cheaper than from the points (e.g. on a grid).
+    """
     row = {s: j for j, s in enumerate(surfaces)}
+    nodes = list(walk(tree))
+    missing = [s for s in _distinct_surfaces(nodes) if s not in row]
+    if missing:
+        raise InputError(f"{len(missing)} surfaces of the tree have no sign row (first: {missing[0]!r})")
+    signs = np.asarray(signs, dtype=bool)
+    out = np.empty(signs.shape[1], dtype=bool)
+    for start in range(0, signs.shape[1], chunk):
+        out[start : start + chunk] = _evaluate_signs(nodes, row, signs[:, start : start + chunk])
+    return out
+
+
+def _evaluate_signs(nodes: list[Node], row: dict, signs: np.ndarray) -> np.ndarray:
+    """The value of ``nodes[-1]`` (``nodes`` children first) from the surfaces' sign rows."""
     memo: dict[int, np.ndarray] = {}
-    n = pts.shape[0]
+    n = signs.shape[1]
     for node in nodes:
         if isinstance(node, Leaf):
             prim = node.primitive
@@ -236,6 +257,7 @@ def _surface_bounds(surface: Surface) -> np.ndarray | None:
 
 __all__ = [
     "inside",
+    "inside_signs",
     "node_count",
     "leaf_count",
     "primitives",
