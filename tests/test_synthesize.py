@@ -137,3 +137,17 @@ def test_solid_leaves_gather_planes_without_changing_the_solid():
     assert np.array_equal(inside(solid.tree, pts), inside(planes.tree, pts))
     plane_leaves = [n for n in walk(solid.tree) if isinstance(n, Leaf) and isinstance(n.primitive, Plane)]
     assert len(plane_leaves) < sum(isinstance(n, Leaf) and isinstance(n.primitive, Plane) for n in walk(planes.tree))
+
+
+def test_greedy_path_keeps_the_smaller_tree_and_leaves_the_cegis_path_alone():
+    _, problem = _problem()
+    both = synthesize(problem, seed=0, volume_samples=0)
+    cegis_only = synthesize(problem, seed=0, volume_samples=0, greedy_path=False)
+    m = both.metrics
+    # No deadline: the CEGIS path is deterministic and the greedy path does not touch it.
+    assert m["cegis_nodes"] == cegis_only.metrics["nodes"] == cegis_only.metrics["cegis_nodes"]
+    assert cegis_only.metrics["greedy_nodes"] is None and cegis_only.metrics["path"] == "cegis"
+    assert m["nodes"] == min(m["cegis_nodes"], m["greedy_nodes"]) == node_count(both.tree)
+    assert m["path"] == ("greedy" if m["greedy_nodes"] < m["cegis_nodes"] else "cegis")
+    assert np.array_equal(inside(both.tree, problem.points), problem.labels)
+    assert "greedy" in both.summary() and "greedy s" not in both.summary()

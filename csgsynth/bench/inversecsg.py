@@ -98,21 +98,22 @@ def markdown_table(records: dict[str, dict]) -> str:
         return "–" if value is None else format(value, spec)
 
     head = ("| model | status | nodes | plane leaves | InverseCSG | truth | valid | rel. vol. err | Hausdorff | front s | synth s "
-            "| opt s | total s | optimal / parts | fallback |")
+            "| opt s | greedy s | total s | path | optimal / parts | fallback |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     done = []
     for model, r in records.items():
         if r.get("status") != "ok":
-            lines.append(f"| {model} | {r.get('status')}: {str(r.get('error', ''))[:50]} |" + " |" * 13)
+            lines.append(f"| {model} | {r.get('status')}: {str(r.get('error', ''))[:50]} |" + " |" * 15)
             continue
         done.append(r)
         t = r.get("timing", {})
-        front = sum(v for k, v in t.items() if k not in ("synth", "simplify", "optimize", "contract", "validate", "total"))
+        front = sum(v for k, v in t.items() if k not in ("synth", "simplify", "optimize", "contract", "validate", "total", "greedy", "literals"))
         lines.append(
             f"| {model} | ok | {r['nodes']} | {fmt(r.get('nodes_before_contract'), 'd')} "
             f"| {fmt(r.get('inversecsg_nodes'), 'd')} | {fmt(r.get('gt_nodes'), 'd')} "
             f"| {r.get('valid')} | {fmt(r.get('rel_volume_error'), '.3%')} | {fmt(r.get('hausdorff_rel'), '.3%')} "
-            f"| {front:.1f} | {t.get('synth', 0):.1f} | {t.get('optimize', 0):.1f} | {t.get('total', 0):.1f} "
+            f"| {front:.1f} | {t.get('synth', 0):.1f} | {t.get('optimize', 0):.1f} | {t.get('greedy', 0):.1f} | {t.get('total', 0):.1f} "
+            f"| {r.get('path', 'cegis')} "
             f"| {r.get('optimal_segments')} / {r.get('parts')} | {r.get('fallback_segments')}"
             + (f" + {r['greedy_parts']} greedy" if r.get("greedy_parts") else "") + " |")
     if done:

@@ -216,6 +216,25 @@ def divide_and_conquer(problem: Problem, literals: Literals, options: DivideOpti
     return tree, records
 
 
+def greedy_cover(problem: Problem, literals: Literals) -> Node:
+    """Algorithm 1 with short terms over all positive CITs at once (no CEGIS).
+
+    The cover that divide and conquer falls back to when no time is left, as a tree
+    of its own: the optimization pass often shrinks it as far as the union of CEGIS
+    part trees, in a fraction of the time (see ``synthesize``'s ``greedy_path``).
+    """
+    positives = np.asarray(problem.positive, int)
+    if not len(positives):
+        return EMPTY
+    previous = getattr(_LOCAL, "state", None)
+    _init_worker({"values": literals.values, "nodes": literals.nodes,
+                  "labels": np.asarray(problem.labels, bool), "problem": problem})
+    try:
+        return _algorithm1(positives, np.zeros(0, int))
+    finally:
+        _init_worker(previous)
+
+
 def _assemble(path: str, done: dict) -> tuple[Node, set[str]]:
     """The smaller of a split part's own greedy cover and the union of its halves' trees.
 
@@ -595,4 +614,4 @@ def _algorithm1(positives: np.ndarray, columns: np.ndarray) -> Node:
     return terms[0] if len(terms) == 1 else Union(*terms)
 
 
-__all__ = ["DivideOptions", "SegmentRecord", "segment_groups", "divide_and_conquer", "relevant_columns", "split_part"]
+__all__ = ["DivideOptions", "SegmentRecord", "segment_groups", "divide_and_conquer", "greedy_cover", "relevant_columns", "split_part"]

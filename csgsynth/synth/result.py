@@ -53,6 +53,13 @@ class Result:
             + (f"  greedy covers kept {m['greedy_parts']}" if m.get("greedy_parts") else "")
             + ("  [time limit reached]" if m.get("timed_out") else ""),
         ]
+        if m.get("greedy_nodes") is not None:
+            lines.append(f"tree from the {m.get('path')} path (CEGIS {m.get('cegis_nodes')} nodes,"
+                         f" greedy cover optimized {m['greedy_nodes']} nodes)")
+            fell = [r for r in self.segments if r.status == "fallback"]
+            if m.get("path") == "greedy" and fell:
+                lines.append(f"the CEGIS path's tree (not kept) had {len(fell)} parts on Algorithm 1: "
+                             + ", ".join(f"{r.path} ({r.reason})" for r in fell[:10]) + (" ..." if len(fell) > 10 else ""))
         opt = self.info.get("optimization") or {}
         if opt.get("nodes"):
             lines.append(f"optimization pipeline ({opt['minimizer']}): " + " -> ".join(map(str, opt["nodes"])) + " nodes")

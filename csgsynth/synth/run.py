@@ -22,7 +22,7 @@ from ..csg.tree import Intersection, Leaf, Node
 from ..errors import InputError
 from ..geometry.cit import sign_matrix
 from ..problem import PROBLEM_KIND, Problem
-from .divide import DivideOptions, divide_and_conquer, segment_groups
+from .divide import DivideOptions, divide_and_conquer, greedy_cover, segment_groups
 from .naive import naive_tree
 from .result import Result
 from .simplify import simplify
@@ -32,6 +32,14 @@ from .simplify import simplify
 # spent a median 2.0 s in synthesis (few parts, often one), the 33 others a median 30 s:
 # only the latter have enough parts to gain from idle workers.
 DASK_MIN_SEGMENTS = 10
+
+# The greedy path's optimization pass: at most this many seconds, and at most this share
+# of ``timeout``. Measured with a 60 s pass (session 5): the greedy cover of all
+# positives, optimized, beat the CEGIS path's tree on 153 (293 against 435 nodes), 068
+# (466 against 627), 133, 143, 129, 144 and 152 (91 against 119, in 1.6 s against 57 s);
+# it lost on 123 (285 against 197), 039, 056 and 148.
+GREEDY_PASS_TIME = 40.0
+GREEDY_PASS_SHARE = 0.2
 
 
 def load_input(model, *, seed: int = 0, frontend_options=None, progress=None):
@@ -87,6 +95,7 @@ def synthesize(
     progress=None,
     scheduler: str | None = None,
     scheduler_min_segments: int = DASK_MIN_SEGMENTS,
+    greedy_path: bool = True,
 ) -> Result:
     """Synthesize a compact CSG tree for ``model``.
 
@@ -134,6 +143,15 @@ def synthesize(
         the attempts made on the cluster.
     scheduler_min_segments : int
         See ``scheduler`` (default :data:`DASK_MIN_SEGMENTS`).
+    greedy_path : bool
+        Also put Algorithm 1's greedy cover of all positives (no CEGIS) through
+        simplification, the optimization pass (at most :data:`GREEDY_PASS_TIME` s and
+        :data:`GREEDY_PASS_SHARE` of ``timeout``, taken from the synthesis share) and the
+        contraction, before divide and conquer, and return the smaller of the two
+        trees (the CEGIS one on a tie). ``metrics["path"]`` says which won,
+        ``metrics["cegis_nodes"]`` and ``metrics["greedy_nodes"]`` what each gave; the
+        segment records and ``nodes_before_*`` describe the winner's path (the greedy
+        path has no segments).
 
     Returns
     -------
@@ -168,6 +186,17 @@ def synthesize(
 
     clock = time.perf_counter()
     literals = literals_from_problem(problem)
+    timing["literals"] = time.perf_counter() - clock
+    greedy = greedy_raw = None
+    if greedy_path:
+        clock = time.perf_counter()
+        report("greedy", "Algorithm 1 cover of all positives, simplified and optimized")
+        share = GREEDY_PASS_TIME if timeout is None else float(np.clip(GREEDY_PASS_SHARE * timeout, 1.0, GREEDY_PASS_TIME))
+        greedy_raw = greedy_cover(problem, literals)
+        greedy = _finished(greedy_raw, problem, minimizer, seed, share, solid_leaves)
+        timing["greedy"] = time.perf_counter() - clock
+        report("greedy", f"{greedy[0]} nodes" if greedy else "lost a label (skipped)")
+    clock = time.perf_counter()
     report("synth", f"{len(problem.positive)} positive / {len(problem.negative)} negative CITs, {len(literals.nodes)} literals")
     if scheduler and len(segment_groups(problem)) < scheduler_min_segments:
         scheduler = None  # too few parts to gain from the cluster
@@ -177,33 +206,45 @@ def synthesize(
                             scheduler=scheduler)
     raw, records = divide_and_conquer(problem, literals, options)
     timing["synth"] = time.perf_counter() - clock
-    clock = time.perf_counter()
-    if not np.array_equal(inside(raw, problem.points), problem.labels):  # pragma: no cover - a bug guard
-        bad = [r.path for r in records if r.status != "split"]
-        report("synth", f"the union of part trees misclassifies CITs (parts {bad}); using Algorithm 1")
-        raw = naive_tree(problem)
-    report("simplify", f"{node_count(raw)} nodes before simplification")
-    tree = simplify(raw, problem.points, problem.labels, solids=problem.solids)
-    tree = _bounded(tree, problem)
-    if not np.array_equal(inside(tree, problem.points), problem.labels):  # pragma: no cover - a bug guard
-        report("simplify", "simplified tree lost a label; using Algorithm 1")
-        tree = _bounded(naive_tree(problem), problem)
-    timing["simplify"] = time.perf_counter() - clock
-    clock = time.perf_counter()
-    simplified_nodes = node_count(tree)
-    optimization = {}
-    if minimizer not in (None, "none"):
-        report("optimize", f"{simplified_nodes} nodes; optimization pipeline with {minimizer}")
-        budget = 60.0 if timeout is None else float(np.clip(wall_start + timeout - time.time(), 3.0, 60.0))
-        tree, optimization = optimize_result(tree, problem, minimizer, seed=seed, time_limit=budget,
-                                             solid_leaves=solid_leaves)
-    timing["optimize"] = time.perf_counter() - clock
-    clock = time.perf_counter()
-    optimized_nodes = node_count(tree)
-    if solid_leaves:
-        report("contract", f"{optimized_nodes} nodes; planes into box and cylinder leaves")
-        tree = _contracted(tree, problem)
-    timing["contract"] = time.perf_counter() - clock
+    if greedy is not None and raw is greedy_raw:
+        # No CEGIS part made it in (no time was left): the same tree as the greedy path's.
+        report("simplify", "divide and conquer gave the greedy cover itself: the greedy path's result")
+        tree, optimization = greedy[1], greedy[3]
+        simplified_nodes, optimized_nodes = greedy[2][1], greedy[2][2]
+    else:
+        clock = time.perf_counter()
+        if not np.array_equal(inside(raw, problem.points), problem.labels):  # pragma: no cover - a bug guard
+            bad = [r.path for r in records if r.status != "split"]
+            report("synth", f"the union of part trees misclassifies CITs (parts {bad}); using Algorithm 1")
+            raw = naive_tree(problem)
+        report("simplify", f"{node_count(raw)} nodes before simplification")
+        tree = simplify(raw, problem.points, problem.labels, solids=problem.solids)
+        tree = _bounded(tree, problem)
+        if not np.array_equal(inside(tree, problem.points), problem.labels):  # pragma: no cover - a bug guard
+            report("simplify", "simplified tree lost a label; using Algorithm 1")
+            tree = _bounded(naive_tree(problem), problem)
+        timing["simplify"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        simplified_nodes = node_count(tree)
+        optimization = {}
+        if minimizer not in (None, "none"):
+            report("optimize", f"{simplified_nodes} nodes; optimization pipeline with {minimizer}")
+            budget = 60.0 if timeout is None else float(np.clip(wall_start + timeout - time.time(), 3.0, 60.0))
+            tree, optimization = optimize_result(tree, problem, minimizer, seed=seed, time_limit=budget,
+                                                 solid_leaves=solid_leaves)
+        timing["optimize"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        optimized_nodes = node_count(tree)
+        if solid_leaves:
+            report("contract", f"{optimized_nodes} nodes; planes into box and cylinder leaves")
+            tree = _contracted(tree, problem)
+        timing["contract"] = time.perf_counter() - clock
+    path, cegis_nodes = "cegis", node_count(tree)
+    counts = (node_count(raw), simplified_nodes, optimized_nodes)
+    if greedy is not None and greedy[0] < cegis_nodes:
+        path, tree, counts, optimization = "greedy", greedy[1], greedy[2], greedy[3]
+        records = [dataclasses.replace(r, used=False) for r in records]  # no part tree is in it
+        report("greedy", f"the greedy path's tree is smaller ({greedy[0]} against {cegis_nodes} nodes): kept")
     clock = time.perf_counter()
     cit_errors = int(np.sum(inside(tree, problem.points) != problem.labels))
     volume_errors, checked, mesh_errors = (0, 0, 0)
@@ -216,9 +257,12 @@ def synthesize(
     metrics = {
         "nodes": node_count(tree),
         "primitives": leaf_count(tree),
-        "nodes_before_simplify": node_count(raw),
-        "nodes_before_optimize": simplified_nodes,
-        "nodes_before_contract": optimized_nodes,
+        "path": path,
+        "cegis_nodes": cegis_nodes,
+        "greedy_nodes": None if greedy is None else greedy[0],
+        "nodes_before_simplify": counts[0],
+        "nodes_before_optimize": counts[1],
+        "nodes_before_contract": counts[2],
         "valid": cit_errors == 0 and volume_errors == 0,
         "cit_errors": cit_errors,
         "volume_samples": checked,
@@ -297,6 +341,23 @@ def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int =
         tree = candidate
         history.append(cost(tree))
     return tree, {"minimizer": minimizer, "nodes": history, "seconds": time.perf_counter() - start}
+
+
+def _finished(raw: Node, problem: Problem, minimizer, seed: int, time_limit: float, solid_leaves: bool):
+    """``raw`` (valid on every CIT) simplified, optimized and contracted, as ``synthesize``
+    does with the CEGIS tree: ``(nodes, tree, (nodes before simplify, optimize,
+    contract), optimization info)``, or None if a step lost a label (a bug guard)."""
+    tree = _bounded(simplify(raw, problem.points, problem.labels, solids=problem.solids), problem)
+    simplified = node_count(tree)
+    info: dict = {}
+    if minimizer not in (None, "none"):
+        tree, info = optimize_result(tree, problem, minimizer, seed=seed, time_limit=time_limit, solid_leaves=solid_leaves)
+    optimized = node_count(tree)
+    if solid_leaves:
+        tree = _contracted(tree, problem)
+    if not np.array_equal(inside(tree, problem.points), problem.labels):  # pragma: no cover - a bug guard
+        return None
+    return node_count(tree), tree, (node_count(raw), simplified, optimized), info
 
 
 def _contracted(tree: Node, problem: Problem) -> Node:
