@@ -100,3 +100,17 @@ def test_cli_backend_choices_are_the_registry(capsys):
     with pytest.raises(SystemExit):
         main(["synthesize", "--help"])
     assert "{" + ",".join(names) + "}" in capsys.readouterr().out
+
+
+def test_no_greedy_path_reaches_synthesize(tmp_path):
+    truth = Leaf(Box.from_bounds((0, 0, 0), (2, 1, 1))) - Leaf(Box.from_bounds((0.5, 0.2, 0.5), (1.5, 0.8, 2)))
+    problem = problem_from_tree(truth, n=3000, seed=1)
+    source = tmp_path / "problem.json"
+    problem.save(source)
+    for flag, expected in (([], True), (["--no-greedy-path"], False)):
+        out, report = tmp_path / f"{expected}.json", tmp_path / f"{expected}.report.json"
+        assert main(["synthesize", str(source), "-o", str(out), "--report", str(report), *flag]) == 0
+        data = json.loads(report.read_text())
+        assert data["info"]["options"]["greedy_path"] is expected
+        assert (data["metrics"]["greedy_nodes"] is not None) is expected
+        assert np.array_equal(inside(read_tree(out), problem.points), problem.labels)

@@ -50,6 +50,9 @@ def register(subparsers) -> None:
     parser.add_argument("--plane-leaves", action="store_true",
                         help="keep one leaf per plane halfspace (default: planes are gathered into box and capped-"
                              "cylinder leaves, as InverseCSG's cubes and cylinders; the solid is the same)")
+    parser.add_argument("--no-greedy-path", action="store_true",
+                        help="CEGIS trees only (default: Algorithm 1's greedy cover of all positives is optimized too, "
+                             "and the smaller tree kept)")
     parser.add_argument("--bsh", default=None, metavar="PATH",
                         help="also write the BSH (boundary-sampled halfspaces) of the tree here (.json)")
     parser.add_argument("--bsh-resolution", type=int, default=64,
@@ -105,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
                         attempt_time=args.attempt_time, minimizer=minimizer,
                         attempt_conflicts=args.attempt_conflicts or None,
                         size_conflicts=(args.attempt_conflicts // 2) or None, solid_leaves=not args.plane_leaves,
-                        volume_samples=args.volume_samples,
+                        volume_samples=args.volume_samples, greedy_path=not args.no_greedy_path,
                         progress=progress)
     generation = None
     if bsh_target is not None:

@@ -282,7 +282,8 @@ def synthesize(
             "options": {"seed": seed, "timeout": timeout, "backend": backend, "jobs": jobs,
                         "attempt_time": attempt_time, "size_time": size_time, "max_leaves": max_leaves,
                         "attempt_conflicts": attempt_conflicts, "size_conflicts": size_conflicts,
-                        "minimizer": minimizer, "solid_leaves": solid_leaves, "scheduler": scheduler},
+                        "minimizer": minimizer, "solid_leaves": solid_leaves, "scheduler": scheduler,
+                        "greedy_path": greedy_path},
             "optimization": optimization}
     return Result(tree, problem, metrics, info, tuple(records))
 
