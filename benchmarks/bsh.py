@@ -4,7 +4,8 @@ For every tree: generate samples (csgsynth.bsh.generate), write and re-read the 
 JSON, extract it from scratch (csgsynth.bsh.solid), and compare the extracted solid
 with the tree by Monte Carlo (uniform points in the tree's bounds, seeded). The table
 has the paper's Table 1 columns: samples against components (lower bound) and
-patches (upper bound).
+patches (upper bound), and ``ref``: the grid refinements the generation made
+(csgsynth.bsh.refine; the rows also record the estimated lost volume and the voxels).
 
 Usage::
 
@@ -103,6 +104,9 @@ def run_one(path: Path, args) -> dict:
         "reproduced": gen.reproduced,
         "iou": round(iou(tree, solid, args.points, args.seed), 5),
         "cells": solid.arrangement.n_cells,
+        "voxels": solid.arrangement.grid.size,
+        "lost_fraction": None if gen.lost_fraction is None else round(gen.lost_fraction, 5),
+        "refinements": gen.refinements,
         "seconds_generate": round(t_gen, 3),
         "seconds_extract": round(t_ext, 3),
         "seconds": round(t_gen + t_ext, 3),
@@ -139,7 +143,7 @@ def main(argv=None) -> int:
     rows = []
     # CPU-time limit: the machine is shared, wall-clock time depends on its load.
     signal.signal(signal.SIGPROF, _alarm)
-    header = f"{'model':>22} {'source':>12} {'hs':>4} {'comp':>5} {'patch':>6} {'samp':>5} {'IoU':>7} {'sec':>7} {'cpu':>7}"
+    header = f"{'model':>22} {'source':>12} {'hs':>4} {'comp':>5} {'patch':>6} {'samp':>5} {'IoU':>7} {'sec':>7} {'cpu':>7} {'ref':>3}"
     print(header)
     for name, source, path in tree_files(args):
         row = {"model": name, "source": source}
@@ -158,7 +162,7 @@ def main(argv=None) -> int:
         else:
             print(
                 f"{name:>22} {source:>12} {row['halfspaces']:>4} {row['components']:>5} {row['patches']:>6} "
-                f"{row['samples']:>5} {row['iou']:>7.4f} {row['seconds']:>7.2f} {row['cpu_seconds']:>7.2f}",
+                f"{row['samples']:>5} {row['iou']:>7.4f} {row['seconds']:>7.2f} {row['cpu_seconds']:>7.2f} {row['refinements']:>3}",
                 flush=True,
             )
         _write(args, rows)
@@ -226,6 +230,7 @@ def _summary(rows: list[dict], quiet: bool = False) -> dict:
             "cpu_seconds_max": float(secs.max()),
             "within_10_cpu_s": int(np.count_nonzero(secs <= 10)),
             "samples_between_bounds": int(sum(r["components"] <= r["samples"] <= r["patches"] for r in ok)),
+            "refined": int(sum(r.get("refinements", 0) > 0 for r in ok)),
         }
         if not quiet:
             print(f"{source}: {json.dumps(out[source])}")

@@ -121,6 +121,14 @@ class Grid:
         w[np.arange(len(ijk)), axis] = 1.0
         return np.prod(w, axis=1)
 
+    def volumes(self) -> np.ndarray:
+        """``(N,)`` volume of every voxel (area in 2D), in flat index order."""
+        widths = self.widths
+        cells = np.ones(self.shape)
+        for a in range(self.dims):
+            cells = cells * _along(widths[a], a)
+        return cells.ravel()
+
     def domain(self) -> np.ndarray:
         """``(2, 3)`` box the voxels fill."""
         return np.array([[e[0] for e in self.edges], [e[-1] for e in self.edges]], dtype=float)

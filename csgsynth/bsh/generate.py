@@ -3,6 +3,13 @@
 1. Voxelize the tree's surfaces, label the cells by the tree, and keep the oriented
    halfspaces the target boundary lies on (the others, e.g. separating halfspaces,
    are dropped); the target is relabelled on the arrangement of those alone.
+   A region of the solid (or of its complement) that no voxel centre falls in may
+   have no cell, and then no extraction gets it right: seeded Monte Carlo points
+   measure the volume the target gets wrong, and while it exceeds
+   :data:`MAX_LOST_FRACTION` of the solid's volume the grid gets knots (voxel edges,
+   recorded in the BSH file's domain) that split the voxels of the largest such
+   regions so a part is centred in each (:mod:`~csgsynth.bsh.refine`). A tree under
+   the threshold keeps the grid it had without the check.
 2. Put one sample on every connected component of the target boundary on each
    halfspace, at the face farthest (along the boundary) from the component's rim: a
    discrete stand-in for the paper's geodesic centre that keeps the sample well
@@ -14,21 +21,21 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.sparse import coo_array
 from scipy.sparse.csgraph import dijkstra
 
 from ..csg.evaluate import bounds as tree_bounds
+from ..csg.evaluate import SignEvaluator
 from ..csg.evaluate import surfaces as tree_surfaces
-from ..csg.surfaces import Surface
-from ..csg.tree import Complement, Difference, Intersection, Leaf, Union, walk
 from ..errors import InputError
-from .arrangement import DEFAULT_RESOLUTION, build_arrangement, grid_for_box, voxel_sign_rows
+from .arrangement import DEFAULT_RESOLUTION, Arrangement, Grid, build_arrangement, grid_for_box, voxel_sign_rows
 from .extract import Extraction, boundary_of, extract
 from .format import BOUNDARY_TOLERANCE, Bsh, Sample
 from .patches import PatchGraph, build_patches, components
+from .refine import Probe, lost_points, probe, probe_size, refined_knots
 from .solid import BshSolid, extract_bsh, locate_samples
 
 # Margin added around the tree's bounds, as a fraction of its longest side.
@@ -46,6 +53,11 @@ DENSE_FACTOR = 4
 _ROUNDS = 3
 # Faces tried per component or patch before giving up on placing its sample.
 _TRIES = 8
+# Lost volume (step 1), as a fraction of the solid's, above which the grid is refined:
+# an IoU of 0.99 allows 1%, half of it is left to the extraction.
+MAX_LOST_FRACTION = 0.005
+# Refinements at most (each rebuilds the grid; one that does not lower the loss ends them).
+REFINE_ROUNDS = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,6 +85,11 @@ class Generation:
     impure_voxels : int
         Voxels whose tree label differs from their cell's majority after dropping the
         halfspaces that do not bound the shape.
+    lost_fraction : float or None
+        Monte Carlo estimate of the volume the target gets wrong on the final grid, as a
+        fraction of the solid's volume (None: not measured).
+    refinements : int
+        Times knots were added to the grid to lower it.
     """
 
     bsh: Bsh
@@ -84,51 +101,24 @@ class Generation:
     iterations: int
     violations: int
     impure_voxels: int
+    lost_fraction: float | None = None
+    refinements: int = 0
 
 
-def _voxel_labels(tree, surfaces, rows: np.ndarray) -> np.ndarray:
+def _leaf_rows(tree, surfaces) -> SignEvaluator:
+    """The tree prepared for :func:`_voxel_labels` on several row sets."""
+    return SignEvaluator(tree, surfaces)
+
+
+def _voxel_labels(tree, surfaces, rows: np.ndarray, leaves: SignEvaluator | None = None) -> np.ndarray:
     """``(N,) bool``: the tree's label of every voxel centre, from the surfaces' signs.
 
     ``rows`` is :func:`~csgsynth.bsh.arrangement.voxel_sign_rows` of ``surfaces``, the
-    tree's distinct surfaces: the tree is evaluated on the signs instead of the points
-    (as ``csg.evaluate.inside`` does, chunk by chunk, memoized per node).
+    tree's distinct surfaces (or any ``(k, N)`` sign rows on them): the tree is
+    evaluated on the signs instead of the points. ``leaves`` is :func:`_leaf_rows`,
+    when the caller labels several row sets.
     """
-    row = {s: j for j, s in enumerate(surfaces)}
-    nodes = list(walk(tree))
-    # A solid's halfspaces are rebuilt by every halfspaces() call: once per leaf here.
-    solid_rows = {
-        id(node): [row[h] for h in node.primitive.halfspaces()]
-        for node in nodes
-        if isinstance(node, Leaf) and not isinstance(node.primitive, Surface)
-    }
-    n = rows.shape[1]
-    out = np.empty(n, dtype=bool)
-    for start in range(0, n, _CHUNK):
-        signs = rows[:, start : start + _CHUNK]
-        size = signs.shape[1]
-        memo: dict[int, np.ndarray] = {}
-        for node in nodes:
-            if isinstance(node, Leaf):
-                prim = node.primitive
-                if isinstance(prim, Surface):
-                    result = signs[row[prim]]
-                else:
-                    result = np.logical_and.reduce([signs[j] for j in solid_rows[id(node)]])
-            else:
-                kids = [memo[id(c)] for c in node.children]
-                if isinstance(node, Complement):
-                    result = ~kids[0]
-                elif isinstance(node, Union):
-                    result = np.logical_or.reduce(kids) if kids else np.zeros(size, bool)
-                elif isinstance(node, Intersection):
-                    result = np.logical_and.reduce(kids) if kids else np.ones(size, bool)
-                elif isinstance(node, Difference):
-                    result = kids[0] & ~np.logical_or.reduce(kids[1:]) if len(kids) > 1 else kids[0]
-                else:  # pragma: no cover - every node type is handled above
-                    raise TypeError(f"unknown node type {type(node).__name__}")
-            memo[id(node)] = result
-        out[start : start + size] = memo[id(nodes[-1])]
-    return out
+    return (SignEvaluator(tree, surfaces) if leaves is None else leaves)(rows, _CHUNK)
 
 
 def _boundary_halfspaces(arr, labels: np.ndarray) -> list[tuple[int, int]]:
@@ -256,22 +246,58 @@ class _Placer:
         return None
 
 
+def _target(arr: Arrangement, truth: np.ndarray) -> np.ndarray:
+    """``(m,) bool``: the cells most of whose voxels the tree holds, border cells out."""
+    votes = np.bincount(arr.voxel_cell, weights=truth, minlength=arr.n_cells)
+    return (votes * 2 > arr.cell_voxels) & ~arr.cell_border
+
+
+@dataclass(frozen=True, eq=False)
+class _Setup:
+    """A grid with the tree's signs and labels on it, and the arrangement of the
+    halfspaces its boundary lies on (``arrangement`` is over ``columns`` of ``rows``)."""
+
+    grid: Grid
+    rows: np.ndarray
+    truth: np.ndarray
+    oriented: list
+    columns: list
+    arrangement: Arrangement
+
+
+def _setup(tree, surfaces, box, resolution: int, dims: int, knots=None, leaves=None) -> _Setup:
+    """Step 1 on the grid of ``box`` (with ``knots``, or on the axis-aligned planes)."""
+    grid = grid_for_box(box, resolution, dims, surfaces, knots=knots)
+    rows = voxel_sign_rows(surfaces, grid)
+    truth = _voxel_labels(tree, surfaces, rows, leaves)
+    full = build_arrangement(surfaces, grid, rows)
+    full_labels = np.bincount(full.voxel_cell, weights=truth, minlength=full.n_cells) * 2 > full.cell_voxels
+    oriented = _boundary_halfspaces(full, full_labels)
+    columns = sorted({c for c, _ in oriented})
+    arr = build_arrangement([surfaces[c] for c in columns], grid, rows[columns])
+    return _Setup(grid, rows, truth, oriented, columns, arr)
+
+
+def _lost(setup: _Setup, sample: Probe) -> np.ndarray:
+    """``(n,) bool``: the probe points the target of ``setup`` gets wrong."""
+    return lost_points(setup.arrangement, _target(setup.arrangement, setup.truth), setup.columns, sample)
+
+
 def _generate(oriented, surfaces, grid, all_rows, truth, box, resolution, dims, beam_width, max_iterations,
-              cut_budget, last):
+              cut_budget, last, arrangement=None):
     """Samples for the oriented halfspaces ``oriented`` (``(column, sense)`` into ``surfaces``).
 
+    ``arrangement``, when given, is that of the surfaces of ``oriented`` on ``grid``.
     Returns ``(Generation, oriented)``, or ``(None, sampled)`` when some halfspaces got
     no sample and ``last`` is false: ``sampled`` are those that did.
     """
     columns = sorted({c for c, _ in oriented})
     new_col = {c: i for i, c in enumerate(columns)}
     kept = [surfaces[c] for c in columns]
-    arr = build_arrangement(kept, grid, all_rows[columns])
+    arr = build_arrangement(kept, grid, all_rows[columns]) if arrangement is None else arrangement
     column = np.array([new_col[c] for c, _ in oriented], dtype=np.int64)
     sense = np.array([s for _, s in oriented], dtype=np.int64)
-    votes = np.bincount(arr.voxel_cell, weights=truth, minlength=arr.n_cells)
-    target = votes * 2 > arr.cell_voxels
-    target &= ~arr.cell_border
+    target = _target(arr, truth)
     owning = _owning_halfspaces(arr, target, column, sense)
     if len(owning) < len(oriented) and not last:
         # A halfspace that owns no face of the target boundary has no component, so no
@@ -401,6 +427,7 @@ def bsh_from_tree(
     beam_width: int = 1,
     max_iterations: int | None = None,
     cut_budget: int | None = DEFAULT_CUT_BUDGET,
+    max_lost_fraction: float | None = MAX_LOST_FRACTION,
 ) -> Generation:
     """Generate a BSH whose extraction reproduces ``tree`` on the voxel arrangement.
 
@@ -423,6 +450,17 @@ def bsh_from_tree(
         every iteration adds a sample to *every* missed sample-free patch (more
         samples, far fewer extractions), and after ``DENSE_FACTOR`` budgets every
         sample-free target patch gets one. None: no budget (the paper's algorithm).
+    max_lost_fraction : float or None
+        Refine the grid while the volume its cells cannot represent, estimated on
+        uniform points in the domain seeded with ``refine.LOST_SEED`` (about
+        ``refine.LOST_INSIDE`` of them in the solid, see ``refine.probe_size``),
+        exceeds this fraction of the solid's volume: each refinement adds knots that
+        split the voxels of the worst lost points so that a part is centred on
+        each (``refine.refined_knots``; other voxels keep their edges), at most
+        :data:`REFINE_ROUNDS` times, and is kept only if it lowers the estimate. The
+        resolution is unchanged; the knots are in the BSH's domain. A tree under the
+        threshold gets the unrefined grid (knots on its axis-aligned planes). None:
+        no estimate, no refinement.
 
     Returns
     -------
@@ -439,19 +477,38 @@ def bsh_from_tree(
             box[:, 2] = 0.0
     else:
         box = np.asarray(bbox, dtype=float)
+    if max_lost_fraction is not None and not float(max_lost_fraction) >= 0.0:
+        raise InputError(f"max_lost_fraction must be a fraction >= 0 or None, got {max_lost_fraction!r}")
     surfaces = tree_surfaces(tree)
-    grid = grid_for_box(box, resolution, dims, surfaces)
-    rows = voxel_sign_rows(surfaces, grid)
-    truth = _voxel_labels(tree, surfaces, rows)
-    full = build_arrangement(surfaces, grid, rows)
-    full_labels = np.bincount(full.voxel_cell, weights=truth, minlength=full.n_cells) * 2 > full.cell_voxels
-    oriented = _boundary_halfspaces(full, full_labels)
+    leaves = _leaf_rows(tree, surfaces)
+    setup = _setup(tree, surfaces, box, resolution, dims, leaves=leaves)
+    fraction, refinements = None, 0
+    if max_lost_fraction is not None:
+        share = float(setup.grid.volumes() @ setup.truth) / float(np.prod(box[1, :dims] - box[0, :dims]))
+        sample = probe(lambda rows: _voxel_labels(tree, surfaces, rows, leaves), surfaces, box, dims,
+                       n=probe_size(share))
+        lost = _lost(setup, sample)
+        fraction = sample.fraction(lost)
+        for _ in range(REFINE_ROUNDS):
+            if fraction <= max_lost_fraction:
+                break
+            knots = refined_knots(setup.grid, surfaces, sample.points[lost], sample.signs[lost])
+            if knots == setup.grid.knots:
+                break
+            refined = _setup(tree, surfaces, box, resolution, dims, knots=knots, leaves=leaves)
+            refined_lost = _lost(refined, sample)
+            if sample.fraction(refined_lost) >= fraction:
+                break
+            setup, lost, fraction = refined, refined_lost, sample.fraction(refined_lost)
+            refinements += 1
+    oriented = setup.oriented
     for round_ in range(_ROUNDS):
-        generation, oriented = _generate(oriented, surfaces, grid, rows, truth, box, resolution, dims, beam_width,
-                                         max_iterations, cut_budget, last=round_ == _ROUNDS - 1)
+        generation, oriented = _generate(oriented, surfaces, setup.grid, setup.rows, setup.truth, box, resolution,
+                                         dims, beam_width, max_iterations, cut_budget, last=round_ == _ROUNDS - 1,
+                                         arrangement=setup.arrangement if round_ == 0 else None)
         if generation is not None:
-            return generation
+            return replace(generation, lost_fraction=fraction, refinements=refinements)
     raise AssertionError("unreachable: the last round returns")  # pragma: no cover
 
 
-__all__ = ["BOX_MARGIN", "Generation", "bsh_from_tree"]
+__all__ = ["BOX_MARGIN", "MAX_LOST_FRACTION", "REFINE_ROUNDS", "Generation", "bsh_from_tree"]

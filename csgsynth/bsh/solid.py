@@ -6,8 +6,9 @@ maps every sample to the patch under it and runs the beam search.
 
 The result is a set of inside cells. Three views of it:
 
-- :meth:`BshSolid.inside` classifies points exactly up to the grid: a point takes
-  the label of the cell with its own sign vector in its voxel or the voxels around.
+- :meth:`BshSolid.inside` classifies points exactly up to the grid
+  (:func:`classify_points`): a point takes the label of the cell with its own sign
+  vector in its voxel or the voxels around (or elsewhere, if those cells agree).
 - :meth:`BshSolid.cell_tree` is the union of the inside cells' intersection terms
   (``csgsynth.synth.naive.cit_term``): exact surfaces, exact whenever no sign vector
   has both an inside and an outside cell (BSH shapes need not be describable by CSG
@@ -51,37 +52,7 @@ class BshSolid:
 
     def inside(self, points) -> np.ndarray:
         """``(n,) bool``: points in the solid (``(n, 3)`` points; z ignored in 2D)."""
-        arr = self.arrangement
-        grid = arr.grid
-        pts = np.asarray(points, dtype=float)
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise InputError(f"points must have shape (n, 3), got {pts.shape}")
-        if grid.dims == 2:
-            pts = pts.copy()
-            pts[:, 2] = 0.0
-        voxel = grid.voxel_of(pts)
-        result = np.zeros(len(pts), dtype=bool)
-        ok = voxel >= 0
-        signs = sign_matrix(arr.surfaces, pts[ok]) if arr.surfaces else np.zeros((int(ok.sum()), 0), bool)
-        cell = arr.voxel_cell[voxel[ok]]
-        label = self.labels[cell]
-        unresolved = ~np.all(arr.cell_signs[cell] == signs, axis=1)
-        ijk = np.stack(np.unravel_index(voxel[ok], grid.shape), axis=1)
-        reach = [(-1, 0, 1)] * grid.dims + [(0,)] * (3 - grid.dims)
-        offsets = np.array(np.meshgrid(*reach, indexing="ij")).reshape(3, -1).T
-        for off in offsets[np.argsort(np.abs(offsets).sum(axis=1), kind="stable")]:
-            if not unresolved.any():
-                break
-            rows = np.nonzero(unresolved)[0]
-            near = ijk[rows] + off
-            inside_grid = np.all((near >= 0) & (near < np.asarray(grid.shape)), axis=1)
-            rows, near = rows[inside_grid], near[inside_grid]
-            other = arr.voxel_cell[np.ravel_multi_index(tuple(near.T), grid.shape)]
-            same = np.all(arr.cell_signs[other] == signs[rows], axis=1)
-            label[rows[same]] = self.labels[other[same]]
-            unresolved[rows[same]] = False
-        result[ok] = label
-        return result
+        return classify_points(self.arrangement, self.labels, points)
 
     def domain(self) -> np.ndarray:
         """``(2, 3)`` box of the voxel grid (z from -0.5 to 0.5 in 2D)."""
@@ -151,6 +122,90 @@ class BshSolid:
         )
         triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
         return trimesh.Trimesh(vertices=vertices, faces=triangles, process=False)
+
+
+def classify_points(arr: Arrangement, labels: np.ndarray, points, signs: np.ndarray | None = None) -> np.ndarray:
+    """``(n,) bool``: the label of the cell of every point, exact up to the grid.
+
+    A point takes the label of the cell with its own sign vector in its voxel or the
+    voxels around (nearest first). When none has it (a region thinner than a voxel,
+    such as a shell between close surfaces, where no voxel centre around falls), the
+    label of the cells with its sign vector elsewhere if they agree (what
+    :meth:`BshSolid.cell_tree` says), else the label of its voxel's cell. Points
+    outside the grid are outside.
+
+    Parameters
+    ----------
+    arr : Arrangement
+    labels : (m,) bool
+        Inside cells.
+    points : (n, 3) float
+        z is ignored in 2D.
+    signs : (n, k) bool, optional
+        ``sign_matrix(arr.surfaces, points)``, when the caller has it.
+    """
+    grid = arr.grid
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise InputError(f"points must have shape (n, 3), got {pts.shape}")
+    if grid.dims == 2:
+        pts = pts.copy()
+        pts[:, 2] = 0.0
+    voxel = grid.voxel_of(pts)
+    result = np.zeros(len(pts), dtype=bool)
+    ok = voxel >= 0
+    if signs is None:
+        signs = sign_matrix(arr.surfaces, pts[ok]) if arr.surfaces else np.zeros((int(ok.sum()), 0), bool)
+    else:
+        signs = np.asarray(signs, dtype=bool).reshape(len(pts), len(arr.surfaces))[ok]
+    cell = arr.voxel_cell[voxel[ok]]
+    label = labels[cell]
+    unresolved = ~np.all(arr.cell_signs[cell] == signs, axis=1)
+    ijk = np.stack(np.unravel_index(voxel[ok], grid.shape), axis=1)
+    reach = [(-1, 0, 1)] * grid.dims + [(0,)] * (3 - grid.dims)
+    offsets = np.array(np.meshgrid(*reach, indexing="ij")).reshape(3, -1).T
+    for off in offsets[np.argsort(np.abs(offsets).sum(axis=1), kind="stable")]:
+        if not unresolved.any():
+            break
+        rows = np.nonzero(unresolved)[0]
+        near = ijk[rows] + off
+        inside_grid = np.all((near >= 0) & (near < np.asarray(grid.shape)), axis=1)
+        rows, near = rows[inside_grid], near[inside_grid]
+        other = arr.voxel_cell[np.ravel_multi_index(tuple(near.T), grid.shape)]
+        same = np.all(arr.cell_signs[other] == signs[rows], axis=1)
+        label[rows[same]] = labels[other[same]]
+        unresolved[rows[same]] = False
+    if unresolved.any():
+        rows = np.nonzero(unresolved)[0]
+        known, inside = _labels_by_sign_vector(arr, labels, signs[rows])
+        label[rows[known]] = inside[known]
+    result[ok] = label
+    return result
+
+
+def _labels_by_sign_vector(arr: Arrangement, labels: np.ndarray, signs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(n,) bool`` twice: whether the cells with each sign vector agree on a label, and it.
+
+    False where no cell has the sign vector, or cells with it are both inside and
+    outside (``BshSolid.ambiguous_terms``).
+    """
+    cell_keys = _void_keys(arr.cell_signs)
+    keys, group = np.unique(cell_keys, return_inverse=True)
+    group = group.ravel()
+    has_inside = np.zeros(len(keys), dtype=bool)
+    has_outside = np.zeros(len(keys), dtype=bool)
+    has_inside[group[labels]] = True
+    has_outside[group[~labels]] = True
+    wanted = _void_keys(signs)
+    at = np.minimum(np.searchsorted(keys, wanted), len(keys) - 1)
+    known = (keys[at] == wanted) & (has_inside[at] != has_outside[at])
+    return known, has_inside[at]
+
+
+def _void_keys(signs: np.ndarray) -> np.ndarray:
+    """``(n,)`` one sortable byte-string key per row of an ``(n, k)`` bool sign matrix."""
+    packed = np.ascontiguousarray(np.packbits(signs, axis=1))
+    return packed.view(np.dtype((np.void, packed.shape[1]))).ravel()
 
 
 def _sign_keys(signs: np.ndarray) -> np.ndarray:
@@ -238,4 +293,4 @@ def extract_bsh(bsh: Bsh, *, beam_width: int = 1) -> BshSolid:
     return BshSolid(sg.graph, result.labels, result)
 
 
-__all__ = ["BshSolid", "SampledGraph", "oriented_halfspaces", "locate_samples", "sampled_graph", "extract_bsh"]
+__all__ = ["BshSolid", "classify_points", "SampledGraph", "oriented_halfspaces", "locate_samples", "sampled_graph", "extract_bsh"]

@@ -69,25 +69,38 @@ def _inside_chunk(nodes: list[Node], surfaces: list[Surface], pts: np.ndarray) -
     return _evaluate_signs(nodes, {s: j for j, s in enumerate(surfaces)}, _surface_signs(surfaces, pts))
 
 
-def inside_signs(tree: Node, surfaces: Sequence[Surface], signs: np.ndarray, chunk: int = _CHUNK) -> np.ndarray:
-    """``inside`` from precomputed signs: row ``j`` of ``signs`` tells which points lie
-    inside ``surfaces[j]`` (``(k, n) bool``; every surface of ``tree`` must be listed).
+class SignEvaluator:
+    """A tree's labels from precomputed surface signs, for callers that know the signs
+    cheaper than from the points (e.g. on a grid) or label many point sets.
 
-    For callers that know the signs cheaper than from the points (e.g. on a grid).
+    ``evaluator(signs)``: row ``j`` of ``signs`` (``(k, n) bool``) tells which points
+    lie inside ``surfaces[j]``; every surface of the tree must be listed. The tree's
+    nodes and each solid's halfspace rows are looked up once, here.
     """
-    row = {s: j for j, s in enumerate(surfaces)}
-    nodes = list(walk(tree))
-    missing = [s for s in _distinct_surfaces(nodes) if s not in row]
-    if missing:
-        raise InputError(f"{len(missing)} surfaces of the tree have no sign row (first: {missing[0]!r})")
-    signs = np.asarray(signs, dtype=bool)
-    out = np.empty(signs.shape[1], dtype=bool)
-    for start in range(0, signs.shape[1], chunk):
-        out[start : start + chunk] = _evaluate_signs(nodes, row, signs[:, start : start + chunk])
-    return out
+
+    def __init__(self, tree: Node, surfaces: Sequence[Surface]):
+        self.row = {s: j for j, s in enumerate(surfaces)}
+        self.nodes = list(walk(tree))
+        missing = [s for s in _distinct_surfaces(self.nodes) if s not in self.row]
+        if missing:
+            raise InputError(f"{len(missing)} surfaces of the tree have no sign row (first: {missing[0]!r})")
+        self.solid_rows = {id(node): [self.row[h] for h in node.primitive.halfspaces()]
+                           for node in self.nodes if isinstance(node, Leaf) and not isinstance(node.primitive, Surface)}
+
+    def __call__(self, signs: np.ndarray, chunk: int = _CHUNK) -> np.ndarray:
+        signs = np.asarray(signs, dtype=bool)
+        out = np.empty(signs.shape[1], dtype=bool)
+        for start in range(0, signs.shape[1], chunk):
+            out[start : start + chunk] = _evaluate_signs(self.nodes, self.row, signs[:, start : start + chunk], self.solid_rows)
+        return out
 
 
-def _evaluate_signs(nodes: list[Node], row: dict, signs: np.ndarray) -> np.ndarray:
+def inside_signs(tree: Node, surfaces: Sequence[Surface], signs: np.ndarray, chunk: int = _CHUNK) -> np.ndarray:
+    """``inside`` from precomputed signs (see :class:`SignEvaluator`)."""
+    return SignEvaluator(tree, surfaces)(signs, chunk)
+
+
+def _evaluate_signs(nodes: list[Node], row: dict, signs: np.ndarray, solid_rows: dict | None = None) -> np.ndarray:
     """The value of ``nodes[-1]`` (``nodes`` children first) from the surfaces' sign rows."""
     memo: dict[int, np.ndarray] = {}
     n = signs.shape[1]
@@ -97,7 +110,7 @@ def _evaluate_signs(nodes: list[Node], row: dict, signs: np.ndarray) -> np.ndarr
             if isinstance(prim, Surface):
                 result = signs[row[prim]]
             else:
-                rows = [row[s] for s in prim.halfspaces()]
+                rows = solid_rows[id(node)] if solid_rows is not None else [row[s] for s in prim.halfspaces()]
                 result = signs[rows[0]].copy()
                 for j in rows[1:]:
                     result &= signs[j]
@@ -258,6 +271,7 @@ def _surface_bounds(surface: Surface) -> np.ndarray | None:
 __all__ = [
     "inside",
     "inside_signs",
+    "SignEvaluator",
     "node_count",
     "leaf_count",
     "primitives",
