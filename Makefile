@@ -43,7 +43,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/io_eval.py --data $(DATA)
-	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 120 --task-time-limit 290
+	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 150 --task-time-limit 290
 	for part in inflated shipped qubo qubo-random report; do $(PY) benchmarks/minimizers.py $$part --data $(DATA) || exit 1; done
 	$(PY) benchmarks/bsh.py --data $(DATA)
 	$(PY) benchmarks/bsh.py --trees benchmarks/results/trees --out benchmarks/results/bsh.ours.json

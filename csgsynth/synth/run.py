@@ -34,12 +34,14 @@ from .simplify import simplify
 DASK_MIN_SEGMENTS = 10
 
 # The greedy path's optimization pass: at most this many seconds, and at most this share
-# of ``timeout``. Measured with a 60 s pass (session 5): the greedy cover of all
-# positives, optimized, beat the CEGIS path's tree on 153 (293 against 435 nodes), 068
-# (466 against 627), 133, 143, 129, 144 and 152 (91 against 119, in 1.6 s against 57 s);
-# it lost on 123 (285 against 197), 039, 056 and 148.
-GREEDY_PASS_TIME = 40.0
-GREEDY_PASS_SHARE = 0.2
+# of ``timeout`` (taken from the synthesis share; a small cover's pass ends long before
+# it). Measured with a 60 s pass (session 5): the greedy cover of all positives,
+# optimized, beat the CEGIS path's tree on 153 (293 against 435 nodes), 068 (466
+# against 627), 133, 143, 129, 144 and 152 (91 against 119, in 1.6 s against 57 s); it
+# lost on 123 (285 against 197), 039, 056 and 148. With a 24 s pass 068's cover only
+# came down to 724: the big covers need the time.
+GREEDY_PASS_TIME = 60.0
+GREEDY_PASS_SHARE = 0.4
 
 
 def load_input(model, *, seed: int = 0, frontend_options=None, progress=None):
