@@ -10,11 +10,11 @@ import pytest
 
 from csgsynth.bsh.arrangement import _pack_rows, build_arrangement, grid_for_box, voxel_sign_rows, voxel_signs
 from csgsynth.bsh.extract import _cut_model, _min_cut, extract
-from csgsynth.bsh.generate import _owning_halfspaces, _voxel_labels, bsh_from_tree
+from csgsynth.bsh.generate import _owning_halfspaces, bsh_from_tree
 from csgsynth.bsh.patches import build_patches
 from csgsynth.bsh.format import Bsh, Sample
 from csgsynth.bsh.solid import sampled_graph
-from csgsynth.csg.evaluate import inside, surfaces as tree_surfaces
+from csgsynth.csg.evaluate import SignEvaluator, inside, surfaces as tree_surfaces
 from csgsynth.csg.solids import Box
 from csgsynth.csg.surfaces import Cone, Cylinder, Plane, Sphere, evaluate_surfaces
 from csgsynth.csg.tree import Complement, Difference, Intersection, Leaf, Union
@@ -88,7 +88,7 @@ def test_voxel_labels_from_signs_equal_the_tree_on_the_centres():
     tree = _tree()
     surfaces = tree_surfaces(tree)
     grid = grid_for_box(BOX, resolution=24, surfaces=surfaces)
-    labels = _voxel_labels(tree, surfaces, voxel_sign_rows(surfaces, grid))
+    labels = SignEvaluator(tree, surfaces)(voxel_sign_rows(surfaces, grid), chunk=1000)
     expected = inside(tree, grid.centers())
     assert expected.any() and not expected.all()
     assert np.array_equal(labels, expected)

@@ -77,15 +77,15 @@ def test_bad_construction():
         inside(_cube((0, 0, 0)), np.zeros((4, 2)))
 
 
-def test_inside_signs_equals_inside_for_any_surface_order():
-    from csgsynth.csg.evaluate import _surface_signs, inside_signs
+def test_sign_evaluator_equals_inside_for_any_surface_order():
+    from csgsynth.csg.evaluate import SignEvaluator, _surface_signs
 
     rng = np.random.default_rng(3)
     tree = Complement(_cube((0, 0, 0), 1.5) - Leaf(Ball((0.3, 0, 0), 0.7))) | (Leaf(Cylinder((0, 0, 0), (0, 0, 1), 0.4)) & _cube((0.5, 0.5, 0)))
     pts = rng.uniform(-1.5, 1.5, (5000, 3))
     listed = surfaces(tree)[::-1] + [Plane((1.0, 0.0, 0.0), 9.0)]  # reordered, plus an unused one
-    got = inside_signs(tree, listed, _surface_signs(listed, pts), chunk=777)
+    got = SignEvaluator(tree, listed)(_surface_signs(listed, pts), chunk=777)
     assert np.array_equal(got, inside(tree, pts))
     assert 0 < got.sum() < len(pts)
     with pytest.raises(InputError, match="no sign row"):
-        inside_signs(tree, listed[1:], _surface_signs(listed[1:], pts))
+        SignEvaluator(tree, listed[1:])

@@ -105,22 +105,6 @@ class Generation:
     refinements: int = 0
 
 
-def _leaf_rows(tree, surfaces) -> SignEvaluator:
-    """The tree prepared for :func:`_voxel_labels` on several row sets."""
-    return SignEvaluator(tree, surfaces)
-
-
-def _voxel_labels(tree, surfaces, rows: np.ndarray, leaves: SignEvaluator | None = None) -> np.ndarray:
-    """``(N,) bool``: the tree's label of every voxel centre, from the surfaces' signs.
-
-    ``rows`` is :func:`~csgsynth.bsh.arrangement.voxel_sign_rows` of ``surfaces``, the
-    tree's distinct surfaces (or any ``(k, N)`` sign rows on them): the tree is
-    evaluated on the signs instead of the points. ``leaves`` is :func:`_leaf_rows`,
-    when the caller labels several row sets.
-    """
-    return (SignEvaluator(tree, surfaces) if leaves is None else leaves)(rows, _CHUNK)
-
-
 def _boundary_halfspaces(arr, labels: np.ndarray) -> list[tuple[int, int]]:
     """Oriented halfspaces ``(column, sense)`` the labelled cells' boundary lies on.
 
@@ -265,11 +249,15 @@ class _Setup:
     arrangement: Arrangement
 
 
-def _setup(tree, surfaces, box, resolution: int, dims: int, knots=None, leaves=None) -> _Setup:
-    """Step 1 on the grid of ``box`` (with ``knots``, or on the axis-aligned planes)."""
+def _setup(labels: SignEvaluator, surfaces, box, resolution: int, dims: int, knots=None) -> _Setup:
+    """Step 1 on the grid of ``box`` (with ``knots``, or on the axis-aligned planes).
+
+    ``labels`` is the tree on the sign rows of ``surfaces``, its distinct surfaces: the
+    voxel centres are labelled from the signs computed on the grid, not from points.
+    """
     grid = grid_for_box(box, resolution, dims, surfaces, knots=knots)
     rows = voxel_sign_rows(surfaces, grid)
-    truth = _voxel_labels(tree, surfaces, rows, leaves)
+    truth = labels(rows, _CHUNK)
     full = build_arrangement(surfaces, grid, rows)
     full_labels = np.bincount(full.voxel_cell, weights=truth, minlength=full.n_cells) * 2 > full.cell_voxels
     oriented = _boundary_halfspaces(full, full_labels)
@@ -480,12 +468,12 @@ def bsh_from_tree(
     if max_lost_fraction is not None and not float(max_lost_fraction) >= 0.0:
         raise InputError(f"max_lost_fraction must be a fraction >= 0 or None, got {max_lost_fraction!r}")
     surfaces = tree_surfaces(tree)
-    leaves = _leaf_rows(tree, surfaces)
-    setup = _setup(tree, surfaces, box, resolution, dims, leaves=leaves)
+    labels = SignEvaluator(tree, surfaces)
+    setup = _setup(labels, surfaces, box, resolution, dims)
     fraction, refinements = None, 0
     if max_lost_fraction is not None:
         share = float(setup.grid.volumes() @ setup.truth) / float(np.prod(box[1, :dims] - box[0, :dims]))
-        sample = probe(lambda rows: _voxel_labels(tree, surfaces, rows, leaves), surfaces, box, dims,
+        sample = probe(labels, surfaces, box, dims,
                        n=probe_size(share))
         lost = _lost(setup, sample)
         fraction = sample.fraction(lost)
@@ -495,7 +483,7 @@ def bsh_from_tree(
             knots = refined_knots(setup.grid, surfaces, sample.points[lost], sample.signs[lost])
             if knots == setup.grid.knots:
                 break
-            refined = _setup(tree, surfaces, box, resolution, dims, knots=knots, leaves=leaves)
+            refined = _setup(labels, surfaces, box, resolution, dims, knots=knots)
             refined_lost = _lost(refined, sample)
             if sample.fraction(refined_lost) >= fraction:
                 break

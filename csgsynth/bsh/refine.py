@@ -78,7 +78,7 @@ def probe(labels, surfaces, box, dims: int = 3, n: int = LOST_MIN_POINTS, seed: 
     ----------
     labels : callable
         ``(k, n) bool -> (n,) bool``: the tree's label of points from their sign rows
-        on ``surfaces`` (as ``csg.evaluate.inside_signs(tree, surfaces, rows)``).
+        on ``surfaces`` (e.g. ``csg.evaluate.SignEvaluator(tree, surfaces)``).
     surfaces : sequence of Surface, length k
         The tree's distinct surfaces (``csg.evaluate.surfaces``).
     box : (2, 3) float

@@ -44,10 +44,11 @@ def inside(tree: Node, points) -> np.ndarray:
     pts = _as_points(points)
     nodes = list(walk(tree))
     surfaces = _distinct_surfaces(nodes)
+    row, solid_rows = _rows(nodes, surfaces)
     result = np.empty(pts.shape[0], dtype=bool)
     for start in range(0, pts.shape[0], _CHUNK):
         chunk = pts[start : start + _CHUNK]
-        result[start : start + len(chunk)] = _inside_chunk(nodes, surfaces, chunk)
+        result[start : start + len(chunk)] = _evaluate_signs(nodes, row, _surface_signs(surfaces, chunk), solid_rows)
     return result
 
 
@@ -65,8 +66,12 @@ def _surface_signs(surfaces: list[Surface], pts: np.ndarray) -> np.ndarray:
     return signs
 
 
-def _inside_chunk(nodes: list[Node], surfaces: list[Surface], pts: np.ndarray) -> np.ndarray:
-    return _evaluate_signs(nodes, {s: j for j, s in enumerate(surfaces)}, _surface_signs(surfaces, pts))
+def _rows(nodes: list[Node], surfaces: Sequence[Surface]) -> tuple[dict, dict]:
+    """The row of every surface, and the rows of every solid leaf's halfspaces (by node id)."""
+    row = {s: j for j, s in enumerate(surfaces)}
+    solid_rows = {id(node): [row[h] for h in node.primitive.halfspaces()]
+                  for node in nodes if isinstance(node, Leaf) and not isinstance(node.primitive, Surface)}
+    return row, solid_rows
 
 
 class SignEvaluator:
@@ -79,13 +84,12 @@ class SignEvaluator:
     """
 
     def __init__(self, tree: Node, surfaces: Sequence[Surface]):
-        self.row = {s: j for j, s in enumerate(surfaces)}
         self.nodes = list(walk(tree))
-        missing = [s for s in _distinct_surfaces(self.nodes) if s not in self.row]
+        listed = set(surfaces)
+        missing = [s for s in _distinct_surfaces(self.nodes) if s not in listed]
         if missing:
             raise InputError(f"{len(missing)} surfaces of the tree have no sign row (first: {missing[0]!r})")
-        self.solid_rows = {id(node): [self.row[h] for h in node.primitive.halfspaces()]
-                           for node in self.nodes if isinstance(node, Leaf) and not isinstance(node.primitive, Surface)}
+        self.row, self.solid_rows = _rows(self.nodes, surfaces)
 
     def __call__(self, signs: np.ndarray, chunk: int = _CHUNK) -> np.ndarray:
         signs = np.asarray(signs, dtype=bool)
@@ -95,13 +99,9 @@ class SignEvaluator:
         return out
 
 
-def inside_signs(tree: Node, surfaces: Sequence[Surface], signs: np.ndarray, chunk: int = _CHUNK) -> np.ndarray:
-    """``inside`` from precomputed signs (see :class:`SignEvaluator`)."""
-    return SignEvaluator(tree, surfaces)(signs, chunk)
-
-
-def _evaluate_signs(nodes: list[Node], row: dict, signs: np.ndarray, solid_rows: dict | None = None) -> np.ndarray:
-    """The value of ``nodes[-1]`` (``nodes`` children first) from the surfaces' sign rows."""
+def _evaluate_signs(nodes: list[Node], row: dict, signs: np.ndarray, solid_rows: dict) -> np.ndarray:
+    """The value of ``nodes[-1]`` (``nodes`` children first) from the surfaces' sign rows
+    (``row`` and ``solid_rows`` from :func:`_rows`)."""
     memo: dict[int, np.ndarray] = {}
     n = signs.shape[1]
     for node in nodes:
@@ -110,7 +110,7 @@ def _evaluate_signs(nodes: list[Node], row: dict, signs: np.ndarray, solid_rows:
             if isinstance(prim, Surface):
                 result = signs[row[prim]]
             else:
-                rows = solid_rows[id(node)] if solid_rows is not None else [row[s] for s in prim.halfspaces()]
+                rows = solid_rows[id(node)]
                 result = signs[rows[0]].copy()
                 for j in rows[1:]:
                     result &= signs[j]
@@ -270,7 +270,6 @@ def _surface_bounds(surface: Surface) -> np.ndarray | None:
 
 __all__ = [
     "inside",
-    "inside_signs",
     "SignEvaluator",
     "node_count",
     "leaf_count",
