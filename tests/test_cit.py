@@ -105,3 +105,16 @@ def test_impure_volume_fraction_counts_uniform_samples_of_impure_cits():
     # The x > 0 half holds the impure CIT.
     assert abs(fraction - 0.5) < 0.02
     assert impure_volume_fraction(cits, uniform, threshold=0.6) == 0.0
+
+
+def test_sign_keys_are_equal_exactly_for_equal_rows():
+    from csgsynth.geometry.cit import sign_keys
+
+    rng = np.random.default_rng(4)
+    signs = rng.random((300, 11)) < 0.5
+    signs[7] = signs[3]
+    keys = sign_keys(signs)
+    same = signs[:, None, :] == signs[None, :, :]
+    assert np.array_equal(keys[:, None] == keys[None, :], same.all(axis=2))
+    assert keys[7] == keys[3]
+    assert len(set(sign_keys(np.zeros((4, 0), bool)).tolist())) == 1

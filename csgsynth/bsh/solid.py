@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..geometry.cit import sign_matrix
+from ..geometry.cit import sign_keys, sign_matrix
 from .arrangement import Arrangement, build_arrangement, grid_for_box
 from .extract import Extraction, extract
 from .format import Bsh
@@ -63,7 +63,7 @@ class BshSolid:
 
     def ambiguous_terms(self) -> int:
         """Sign vectors held by both an inside and an outside cell."""
-        keys = _sign_keys(self.arrangement.cell_signs)
+        keys = sign_keys(self.arrangement.cell_signs)
         inside = set(keys[self.labels].tolist())
         outside = set(keys[~self.labels].tolist())
         return len(inside & outside)
@@ -74,7 +74,7 @@ class BshSolid:
         from ..synth.naive import cit_term
 
         arr = self.arrangement
-        keys = _sign_keys(arr.cell_signs)
+        keys = sign_keys(arr.cell_signs).tolist()
         rows: dict[bytes, np.ndarray] = {}
         for c in self.inside_cells():
             rows.setdefault(keys[c], arr.cell_signs[c])
@@ -189,28 +189,17 @@ def _labels_by_sign_vector(arr: Arrangement, labels: np.ndarray, signs: np.ndarr
     False where no cell has the sign vector, or cells with it are both inside and
     outside (``BshSolid.ambiguous_terms``).
     """
-    cell_keys = _void_keys(arr.cell_signs)
+    cell_keys = sign_keys(arr.cell_signs)
     keys, group = np.unique(cell_keys, return_inverse=True)
     group = group.ravel()
     has_inside = np.zeros(len(keys), dtype=bool)
     has_outside = np.zeros(len(keys), dtype=bool)
     has_inside[group[labels]] = True
     has_outside[group[~labels]] = True
-    wanted = _void_keys(signs)
+    wanted = sign_keys(signs)
     at = np.minimum(np.searchsorted(keys, wanted), len(keys) - 1)
     known = (keys[at] == wanted) & (has_inside[at] != has_outside[at])
     return known, has_inside[at]
-
-
-def _void_keys(signs: np.ndarray) -> np.ndarray:
-    """``(n,)`` one sortable byte-string key per row of an ``(n, k)`` bool sign matrix."""
-    packed = np.ascontiguousarray(np.packbits(signs, axis=1))
-    return packed.view(np.dtype((np.void, packed.shape[1]))).ravel()
-
-
-def _sign_keys(signs: np.ndarray) -> np.ndarray:
-    packed = np.packbits(signs, axis=1) if signs.shape[1] else np.zeros((len(signs), 1), np.uint8)
-    return np.array([bytes(row) for row in packed], dtype=object)
 
 
 @dataclass(frozen=True, eq=False)

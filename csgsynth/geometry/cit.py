@@ -71,6 +71,14 @@ def sign_matrix(surfaces, points, *, max_memory: int | None = None) -> np.ndarra
     return out
 
 
+def sign_keys(signs: np.ndarray) -> np.ndarray:
+    """``(n,)`` one sortable fixed-size byte key per row of an ``(n, k)`` bool matrix
+    (rows equal iff keys equal; keys ordered like the packed bytes; k = 0 allowed)."""
+    signs = np.asarray(signs, dtype=bool)
+    packed = np.packbits(signs, axis=1) if signs.shape[1] else np.zeros((len(signs), 1), np.uint8)
+    return np.ascontiguousarray(packed).view(np.dtype((np.void, packed.shape[1]))).ravel()
+
+
 def group_signs(signs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Group the rows of a sign matrix.
 
@@ -87,10 +95,7 @@ def group_signs(signs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     counts : (m,) int
         Rows per group.
     """
-    signs = np.asarray(signs, dtype=bool)
-    packed = np.packbits(signs, axis=1) if signs.shape[1] else np.zeros((len(signs), 1), np.uint8)
-    keys = np.ascontiguousarray(packed).view(np.dtype((np.void, packed.shape[1]))).ravel()
-    _, first, inverse, counts = np.unique(keys, return_index=True, return_inverse=True, return_counts=True)
+    _, first, inverse, counts = np.unique(sign_keys(signs), return_index=True, return_inverse=True, return_counts=True)
     return first, inverse.ravel(), counts
 
 
@@ -309,6 +314,7 @@ __all__ = [
     "VolumeSamples",
     "sign_matrix",
     "group_signs",
+    "sign_keys",
     "cits_from_samples",
     "sampling_box",
     "stratified_box_samples",

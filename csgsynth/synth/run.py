@@ -20,7 +20,7 @@ from ..csg.evaluate import bounds, inside, leaf_count, node_count
 from ..csg.solids import Box
 from ..csg.tree import Intersection, Leaf, Node
 from ..errors import InputError
-from ..geometry.cit import sign_matrix
+from ..geometry.cit import sign_keys, sign_matrix
 from ..problem import PROBLEM_KIND, Problem
 from .divide import DivideOptions, divide_and_conquer, greedy_cover, segment_groups
 from .naive import naive_tree
@@ -399,9 +399,9 @@ def volume_check(tree: Node, problem: Problem, mesh, n: int, seed: int, mesh_sam
 
     rng = np.random.default_rng([seed, 7])
     points = rng.uniform(problem.bbox[0], problem.bbox[1], (int(n), 3))
-    sample_keys = _row_keys(sign_matrix(problem.surfaces, points))
+    sample_keys = sign_keys(sign_matrix(problem.surfaces, points))
     pure = np.flatnonzero(np.asarray(problem.impurity) == 0)
-    pure_keys = _row_keys(np.asarray(problem.signs, bool)[pure])
+    pure_keys = sign_keys(np.asarray(problem.signs, bool)[pure])
     order = np.argsort(pure_keys)
     where = np.clip(np.searchsorted(pure_keys[order], sample_keys), 0, max(len(pure) - 1, 0))
     keep = (pure_keys[order][where] == sample_keys) if len(pure) else np.zeros(len(points), bool)
@@ -412,12 +412,6 @@ def volume_check(tree: Node, problem: Problem, mesh, n: int, seed: int, mesh_sam
     few = slice(0, int(mesh_samples))
     mesh_errors = int(np.sum(values[few] != label_points(mesh, pts[few])))
     return errors, int(keep.sum()), mesh_errors
-
-
-def _row_keys(signs: np.ndarray) -> np.ndarray:
-    """One opaque key per row of an ``(n, k) bool`` matrix (rows equal iff keys equal)."""
-    packed = np.ascontiguousarray(np.packbits(signs, axis=1)) if signs.shape[1] else np.zeros((len(signs), 1), np.uint8)
-    return packed.view(np.dtype((np.void, packed.shape[1]))).ravel()
 
 
 __all__ = ["DASK_MIN_SEGMENTS", "synthesize", "load_input", "optimize_result", "volume_check"]
