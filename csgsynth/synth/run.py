@@ -195,9 +195,9 @@ def synthesize(
         report("greedy", "Algorithm 1 cover of all positives, simplified and optimized")
         share = GREEDY_PASS_TIME if timeout is None else float(np.clip(GREEDY_PASS_SHARE * timeout, 1.0, GREEDY_PASS_TIME))
         greedy_raw = greedy_cover(problem, literals)
-        greedy = _finished(greedy_raw, problem, minimizer, seed, share, solid_leaves)
+        greedy = _finish(greedy_raw, problem, minimizer, seed, lambda: share, solid_leaves)
         timing["greedy"] = time.perf_counter() - clock
-        report("greedy", f"{greedy[0]} nodes" if greedy else "lost a label (skipped)")
+        report("greedy", f"{greedy.nodes} nodes")
     clock = time.perf_counter()
     report("synth", f"{len(problem.positive)} positive / {len(problem.negative)} negative CITs, {len(literals.nodes)} literals")
     if scheduler and len(segment_groups(problem)) < scheduler_min_segments:
@@ -211,42 +211,23 @@ def synthesize(
     if greedy is not None and raw is greedy_raw:
         # No CEGIS part made it in (no time was left): the same tree as the greedy path's.
         report("simplify", "divide and conquer gave the greedy cover itself: the greedy path's result")
-        tree, optimization = greedy[1], greedy[3]
-        simplified_nodes, optimized_nodes = greedy[2][1], greedy[2][2]
+        cegis = greedy
     else:
-        clock = time.perf_counter()
         if not np.array_equal(inside(raw, problem.points), problem.labels):  # pragma: no cover - a bug guard
             bad = [r.path for r in records if r.status != "split"]
             report("synth", f"the union of part trees misclassifies CITs (parts {bad}); using Algorithm 1")
             raw = naive_tree(problem)
-        report("simplify", f"{node_count(raw)} nodes before simplification")
-        tree = simplify(raw, problem.points, problem.labels, solids=problem.solids)
-        tree = _bounded(tree, problem)
-        if not np.array_equal(inside(tree, problem.points), problem.labels):  # pragma: no cover - a bug guard
-            report("simplify", "simplified tree lost a label; using Algorithm 1")
-            tree = _bounded(naive_tree(problem), problem)
-        timing["simplify"] = time.perf_counter() - clock
-        clock = time.perf_counter()
-        simplified_nodes = node_count(tree)
-        optimization = {}
-        if minimizer not in (None, "none"):
-            report("optimize", f"{simplified_nodes} nodes; optimization pipeline with {minimizer}")
-            budget = 60.0 if timeout is None else float(np.clip(wall_start + timeout - time.time(), 3.0, 60.0))
-            tree, optimization = optimize_result(tree, problem, minimizer, seed=seed, time_limit=budget,
-                                                 solid_leaves=solid_leaves)
-        timing["optimize"] = time.perf_counter() - clock
-        clock = time.perf_counter()
-        optimized_nodes = node_count(tree)
-        if solid_leaves:
-            report("contract", f"{optimized_nodes} nodes; planes into box and cylinder leaves")
-            tree = _contracted(tree, problem)
-        timing["contract"] = time.perf_counter() - clock
-    path, cegis_nodes = "cegis", node_count(tree)
-    counts = (node_count(raw), simplified_nodes, optimized_nodes)
-    if greedy is not None and greedy[0] < cegis_nodes:
-        path, tree, counts, optimization = "greedy", greedy[1], greedy[2], greedy[3]
+
+        def budget() -> float:  # what is left of the timeout when the optimization pass starts
+            return 60.0 if timeout is None else float(np.clip(wall_start + timeout - time.time(), 3.0, 60.0))
+
+        cegis = _finish(raw, problem, minimizer, seed, budget, solid_leaves, report=report, timing=timing)
+    path, chosen = "cegis", cegis
+    if greedy is not None and greedy.nodes < cegis.nodes:
+        path, chosen = "greedy", greedy
         records = [dataclasses.replace(r, used=False) for r in records]  # no part tree is in it
-        report("greedy", f"the greedy path's tree is smaller ({greedy[0]} against {cegis_nodes} nodes): kept")
+        report("greedy", f"the greedy path's tree is smaller ({greedy.nodes} against {cegis.nodes} nodes): kept")
+    tree, counts, optimization = chosen.tree, chosen.counts, chosen.optimization
     clock = time.perf_counter()
     cit_errors = int(np.sum(inside(tree, problem.points) != problem.labels))
     volume_errors, checked, mesh_errors = (0, 0, 0)
@@ -260,8 +241,8 @@ def synthesize(
         "nodes": node_count(tree),
         "primitives": leaf_count(tree),
         "path": path,
-        "cegis_nodes": cegis_nodes,
-        "greedy_nodes": None if greedy is None else greedy[0],
+        "cegis_nodes": cegis.nodes,
+        "greedy_nodes": None if greedy is None else greedy.nodes,
         "nodes_before_simplify": counts[0],
         "nodes_before_optimize": counts[1],
         "nodes_before_contract": counts[2],
@@ -346,21 +327,50 @@ def optimize_result(tree: Node, problem: Problem, minimizer: str, *, seed: int =
     return tree, {"minimizer": minimizer, "nodes": history, "seconds": time.perf_counter() - start}
 
 
-def _finished(raw: Node, problem: Problem, minimizer, seed: int, time_limit: float, solid_leaves: bool):
-    """``raw`` (valid on every CIT) simplified, optimized and contracted, as ``synthesize``
-    does with the CEGIS tree: ``(nodes, tree, (nodes before simplify, optimize,
-    contract), optimization info)``, or None if a step lost a label (a bug guard)."""
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Finished:
+    """A raw tree after simplification, the optimization pass and contraction."""
+
+    tree: Node
+    counts: tuple[int, int, int]  # nodes before simplification, optimization, contraction
+    optimization: dict
+
+    @property
+    def nodes(self) -> int:
+        return node_count(self.tree)
+
+
+def _finish(raw: Node, problem: Problem, minimizer, seed: int, budget, solid_leaves: bool, *,
+            report=lambda stage, message: None, timing: dict | None = None) -> _Finished:
+    """``raw`` (valid on every CIT) simplified, optimized and contracted: the last stages
+    of ``synthesize``, for the CEGIS tree and for the greedy path's cover.
+
+    ``budget()`` is the optimization pass's time limit, asked for when the pass starts.
+    ``timing`` (optional) gets the seconds of ``simplify``, ``optimize`` and ``contract``.
+    """
+    timing = {} if timing is None else timing
+    clock = time.perf_counter()
+    report("simplify", f"{node_count(raw)} nodes before simplification")
     tree = _bounded(simplify(raw, problem.points, problem.labels, solids=problem.solids), problem)
+    if not np.array_equal(inside(tree, problem.points), problem.labels):  # pragma: no cover - a bug guard
+        report("simplify", "simplified tree lost a label; using Algorithm 1")
+        tree = _bounded(naive_tree(problem), problem)
+    timing["simplify"] = time.perf_counter() - clock
+    clock = time.perf_counter()
     simplified = node_count(tree)
-    info: dict = {}
+    optimization: dict = {}
     if minimizer not in (None, "none"):
-        tree, info = optimize_result(tree, problem, minimizer, seed=seed, time_limit=time_limit, solid_leaves=solid_leaves)
+        report("optimize", f"{simplified} nodes; optimization pipeline with {minimizer}")
+        tree, optimization = optimize_result(tree, problem, minimizer, seed=seed, time_limit=budget(),
+                                             solid_leaves=solid_leaves)
+    timing["optimize"] = time.perf_counter() - clock
+    clock = time.perf_counter()
     optimized = node_count(tree)
     if solid_leaves:
+        report("contract", f"{optimized} nodes; planes into box and cylinder leaves")
         tree = _contracted(tree, problem)
-    if not np.array_equal(inside(tree, problem.points), problem.labels):  # pragma: no cover - a bug guard
-        return None
-    return node_count(tree), tree, (node_count(raw), simplified, optimized), info
+    timing["contract"] = time.perf_counter() - clock
+    return _Finished(tree, (node_count(raw), simplified, optimized), optimization)
 
 
 def _contracted(tree: Node, problem: Problem) -> Node:
