@@ -6,6 +6,7 @@ import pytest
 from csgsynth.bsh.extract import extract
 from csgsynth.bsh.format import Bsh, Sample
 from csgsynth.bsh.solid import extract_bsh, sampled_graph
+from bsh_cases import ISLAND_BOX, island_bsh
 from csgsynth.csg.surfaces import Cylinder, Plane
 
 
@@ -51,16 +52,7 @@ def test_island_is_removed_by_beam_search():
     # square's top and bottom carry samples. The plain graph cut keeps both squares, so
     # the right square's top and bottom are sample-free components (islands); the beam
     # search removes them and the right square (its two side samples are then missed).
-    planes = [
-        Plane((-1, 0, 0), 0), Plane((1, 0, 0), 1), Plane((-1, 0, 0), -2), Plane((1, 0, 0), 3),
-        Plane((0, -1, 0), 0), Plane((0, 1, 0), 1),
-    ]
-    samples = [
-        Sample((0, 0.5, 0), 0, 1), Sample((1, 0.5, 0), 1, 1), Sample((2, 0.5, 0), 2, 1),
-        Sample((3, 0.5, 0), 3, 1), Sample((0.5, 0, 0), 4, 1), Sample((0.5, 1, 0), 5, 1),
-    ]
-    box = [[-0.5, -0.5, 0], [3.5, 1.5, 0]]
-    bsh = Bsh(planes, samples, bbox=box, resolution=64, dims=2)
+    bsh, box = island_bsh(), ISLAND_BOX
     sg = sampled_graph(bsh)
     cut = extract(sg.graph, sg.sample_patch, sg.sample_halfspace, max_steps=0)
     searched = extract(sg.graph, sg.sample_patch, sg.sample_halfspace)

@@ -12,8 +12,8 @@ from csgsynth.bsh.arrangement import _pack_rows, build_arrangement, grid_for_box
 from csgsynth.bsh.extract import _cut_model, _min_cut, extract
 from csgsynth.bsh.generate import _owning_halfspaces, bsh_from_tree
 from csgsynth.bsh.patches import build_patches
-from csgsynth.bsh.format import Bsh, Sample
 from csgsynth.bsh.solid import sampled_graph
+from bsh_cases import island_bsh
 from csgsynth.csg.evaluate import SignEvaluator, inside, surfaces as tree_surfaces
 from csgsynth.csg.solids import Box
 from csgsynth.csg.surfaces import Cone, Cylinder, Plane, Sphere, evaluate_surfaces
@@ -147,16 +147,7 @@ def test_nearest_faces_breaks_ties_as_a_full_scan():
 def test_warm_started_cut_gives_the_cold_labels():
     # The island case of test_bsh_extract: two squares side by side, samples on the
     # left one's top and bottom only; the search removes the right square's.
-    planes = [
-        Plane((-1, 0, 0), 0), Plane((1, 0, 0), 1), Plane((-1, 0, 0), -2), Plane((1, 0, 0), 3),
-        Plane((0, -1, 0), 0), Plane((0, 1, 0), 1),
-    ]
-    samples = [
-        Sample((0, 0.5, 0), 0, 1), Sample((1, 0.5, 0), 1, 1), Sample((2, 0.5, 0), 2, 1),
-        Sample((3, 0.5, 0), 3, 1), Sample((0.5, 0, 0), 4, 1), Sample((0.5, 1, 0), 5, 1),
-    ]
-    bsh = Bsh(planes, samples, bbox=[[-0.5, -0.5, 0], [3.5, 1.5, 0]], resolution=64, dims=2)
-    sg = sampled_graph(bsh)
+    sg = sampled_graph(island_bsh())
     searched = extract(sg.graph, sg.sample_patch, sg.sample_halfspace)
     model = _cut_model(sg.graph, sg.sample_patch)
     plain, plain_residual = _min_cut(model, frozenset())
