@@ -6,13 +6,14 @@ import time
 
 import numpy as np
 
-from csgsynth.csg.evaluate import inside
+from csgsynth.csg.evaluate import inside, node_count
 from csgsynth.csg.solids import Ball, Box, CappedCone
-from csgsynth.csg.tree import Leaf
+from csgsynth.csg.tree import Difference, Leaf
 from csgsynth.encodings.template import literals_from_problem
 from csgsynth.geometry.segment import segment_positive_cits
 from csgsynth.synth import backend as backends
-from csgsynth.synth.divide import DivideOptions, divide_and_conquer, relevant_columns, split_part
+from csgsynth.synth.divide import (DivideOptions, complement_cover, divide_and_conquer, greedy_cover, relevant_columns,
+                                   split_part)
 from csgsynth.synth.testing import problem_from_tree
 
 
@@ -85,3 +86,36 @@ def test_worker_crash_is_reported_and_falls_back(monkeypatch):
     tree, records = divide_and_conquer(problem, literals, DivideOptions(backend="dying", jobs=2))
     assert _valid(tree, problem)
     assert any(r.status == "fallback" and "died" in r.reason for r in records)
+
+
+def _comb():
+    """A bar with three slots cut into it: 7 nodes (three differences of four boxes)."""
+    tree = Leaf(Box.from_bounds((0, 0, 0), (4, 1, 1)))
+    for i in range(3):
+        tree = tree - Leaf(Box.from_bounds((0.5 + 1.2 * i, 0.3, 0.5), (1.1 + 1.2 * i, 0.7, 2)))
+    return tree, problem_from_tree(tree, n=4000, seed=1)
+
+
+def test_greedy_and_complement_covers_are_valid_on_every_cit():
+    for problem in (_two_parts_problem(), _comb()[1]):
+        literals = literals_from_problem(problem)
+        positive, complement = greedy_cover(problem, literals), complement_cover(problem, literals)
+        assert _valid(positive, problem) and _valid(complement, problem)
+        assert isinstance(complement, Difference)
+        # The subtracted cover holds every negative CIT inside the box and no positive one.
+        box, cover = complement.children
+        inner = inside(box, problem.points)
+        assert np.array_equal(inside(cover, problem.points)[inner], ~problem.labels[inner])
+
+
+def test_complement_cover_reaches_the_slotted_bars_seven_nodes():
+    from csgsynth.synth.run import _finish
+
+    truth, problem = _comb()
+    literals = literals_from_problem(problem)
+    finished = _finish(complement_cover(problem, literals), problem, "setcover-sat", 0, lambda: 10.0, True)
+    assert _valid(finished.tree, problem)
+    assert finished.nodes <= node_count(truth) == 7
+    # Nothing is lost between the sampled CITs either.
+    pts = np.random.default_rng(2).uniform(problem.bbox[0], problem.bbox[1], (50_000, 3))
+    assert np.array_equal(inside(finished.tree, pts), inside(truth, pts))

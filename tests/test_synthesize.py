@@ -127,8 +127,9 @@ def test_solid_leaves_gather_planes_without_changing_the_solid():
     from csgsynth.geometry.io import load_mesh
 
     mesh = load_mesh(folder / "csg_high_res.off")
-    solid = synthesize(mesh, seed=0, timeout=60, volume_samples=0)
-    planes = synthesize(mesh, seed=0, timeout=60, volume_samples=0, solid_leaves=False)
+    # The CEGIS path alone, so that both runs keep the tree of the same path.
+    solid = synthesize(mesh, seed=0, timeout=60, volume_samples=0, greedy_path=False)
+    planes = synthesize(mesh, seed=0, timeout=60, volume_samples=0, solid_leaves=False, greedy_path=False)
     problem = solid.problem
     assert np.array_equal(inside(solid.tree, problem.points), problem.labels)
     assert solid.metrics["nodes_before_contract"] == planes.metrics["nodes"]
@@ -147,7 +148,8 @@ def test_greedy_path_keeps_the_smaller_tree_and_leaves_the_cegis_path_alone():
     # No deadline: the CEGIS path is deterministic and the greedy path does not touch it.
     assert m["cegis_nodes"] == cegis_only.metrics["nodes"] == cegis_only.metrics["cegis_nodes"]
     assert cegis_only.metrics["greedy_nodes"] is None and cegis_only.metrics["path"] == "cegis"
-    assert m["nodes"] == min(m["cegis_nodes"], m["greedy_nodes"]) == node_count(both.tree)
-    assert m["path"] == ("greedy" if m["greedy_nodes"] < m["cegis_nodes"] else "cegis")
+    paths = {"cegis": m["cegis_nodes"], "greedy": m["greedy_nodes"], "complement": m["complement_nodes"]}
+    assert m["nodes"] == min(paths.values()) == node_count(both.tree)
+    assert m["path"] == min(paths, key=paths.get)  # the first of the smallest: CEGIS, then greedy, then complement
     assert np.array_equal(inside(both.tree, problem.points), problem.labels)
     assert "greedy" in both.summary() and "greedy s" not in both.summary()

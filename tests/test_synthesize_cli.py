@@ -107,10 +107,13 @@ def test_no_greedy_path_reaches_synthesize(tmp_path):
     problem = problem_from_tree(truth, n=3000, seed=1)
     source = tmp_path / "problem.json"
     problem.save(source)
-    for flag, expected in (([], True), (["--no-greedy-path"], False)):
-        out, report = tmp_path / f"{expected}.json", tmp_path / f"{expected}.report.json"
+    for flag, expected, complement in (([], True, True), (["--no-greedy-path"], False, False),
+                                       (["--no-complement-path"], True, False)):
+        out, report = tmp_path / f"{flag}.json", tmp_path / f"{flag}.report.json"
         assert main(["synthesize", str(source), "-o", str(out), "--report", str(report), *flag]) == 0
         data = json.loads(report.read_text())
         assert data["info"]["options"]["greedy_path"] is expected
+        assert data["info"]["options"]["complement_path"] is complement
         assert (data["metrics"]["greedy_nodes"] is not None) is expected
+        assert (data["metrics"]["complement_nodes"] is not None) is complement
         assert np.array_equal(inside(read_tree(out), problem.points), problem.labels)

@@ -70,6 +70,14 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
         except Exception as exc:  # noqa: BLE001 - a metric failure is reported, not fatal
             row[key] = None
             row[f"{key}_error"] = f"{type(exc).__name__}: {exc}"
+    if (folder / "sketch_final.scad").exists():
+        # InverseCSG's own tree against the same mesh: a count from a tree further
+        # from the mesh than ours is not the same quality bar.
+        try:
+            row["inversecsg_rel_volume_error"] = float(rel_volume_error(read_scad(folder / "sketch_final.scad"), mesh))
+        except Exception as exc:  # noqa: BLE001 - a metric failure is reported, not fatal
+            row["inversecsg_rel_volume_error"] = None
+            row["inversecsg_rel_volume_error_error"] = f"{type(exc).__name__}: {exc}"
     if trees_dir:
         path = Path(trees_dir) / f"{folder.name}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -97,20 +105,22 @@ def markdown_table(records: dict[str, dict]) -> str:
     def fmt(value, spec):
         return "–" if value is None else format(value, spec)
 
-    head = ("| model | status | nodes | plane leaves | InverseCSG | truth | valid | rel. vol. err | Hausdorff | front s | synth s "
+    head = ("| model | status | nodes | plane leaves | InverseCSG | its vol. err | truth | valid | rel. vol. err | Hausdorff "
+            "| front s | synth s "
             "| opt s | greedy s | total s | path | optimal / parts | fallback |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     done = []
     for model, r in records.items():
         if r.get("status") != "ok":
-            lines.append(f"| {model} | {r.get('status')}: {str(r.get('error', ''))[:50]} |" + " |" * 15)
+            lines.append(f"| {model} | {r.get('status')}: {str(r.get('error', ''))[:50]} |" + " |" * 16)
             continue
         done.append(r)
         t = r.get("timing", {})
         front = sum(v for k, v in t.items() if k not in ("synth", "simplify", "optimize", "contract", "validate", "total", "greedy", "literals"))
         lines.append(
             f"| {model} | ok | {r['nodes']} | {fmt(r.get('nodes_before_contract'), 'd')} "
-            f"| {fmt(r.get('inversecsg_nodes'), 'd')} | {fmt(r.get('gt_nodes'), 'd')} "
+            f"| {fmt(r.get('inversecsg_nodes'), 'd')} | {fmt(r.get('inversecsg_rel_volume_error'), '.3%')} "
+            f"| {fmt(r.get('gt_nodes'), 'd')} "
             f"| {r.get('valid')} | {fmt(r.get('rel_volume_error'), '.3%')} | {fmt(r.get('hausdorff_rel'), '.3%')} "
             f"| {front:.1f} | {t.get('synth', 0):.1f} | {t.get('optimize', 0):.1f} | {t.get('greedy', 0):.1f} | {t.get('total', 0):.1f} "
             f"| {r.get('path', 'cegis')} "
@@ -124,6 +134,9 @@ def markdown_table(records: dict[str, dict]) -> str:
                if all("nodes_before_contract" in r for r in done) else "")
             + (f" (InverseCSG {sum(r['inversecsg_nodes'] for r in paired) / len(paired):.1f})" if paired else "")
             + f", above InverseCSG: {sum(r['nodes'] > r['inversecsg_nodes'] for r in paired)}"
+            + (f" ({sum(r['nodes'] > r['inversecsg_nodes'] and (r.get('inversecsg_rel_volume_error') or 0) > 0.01 for r in paired)}"
+               " of them where InverseCSG's tree is more than 1% off the mesh in volume)"
+               if any("inversecsg_rel_volume_error" in r for r in paired) else "")
             + f", valid: {sum(bool(r.get('valid')) for r in done)}"
             + f", rel. volume error > 1%: {sum((r.get('rel_volume_error') or 0) > 0.01 for r in done)}"
             + f", slowest {max(r['timing'].get('total', 0) for r in done):.0f} s"

@@ -51,8 +51,11 @@ def register(subparsers) -> None:
                         help="keep one leaf per plane halfspace (default: planes are gathered into box and capped-"
                              "cylinder leaves, as InverseCSG's cubes and cylinders; the solid is the same)")
     parser.add_argument("--no-greedy-path", action="store_true",
-                        help="CEGIS trees only (default: Algorithm 1's greedy cover of all positives is optimized too, "
-                             "and the smaller tree kept)")
+                        help="CEGIS trees only (default: Algorithm 1's greedy cover of all positives, and the box "
+                             "minus its cover of all negatives, are optimized too, and the smallest tree kept)")
+    parser.add_argument("--no-complement-path", action="store_true",
+                        help="with the greedy path, optimize the cover of the positives only (not the box minus "
+                             "the cover of the negatives)")
     parser.add_argument("--bsh", default=None, metavar="PATH",
                         help="also write the BSH (boundary-sampled halfspaces) of the tree here (.json)")
     parser.add_argument("--bsh-resolution", type=int, default=64,
@@ -109,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
                         attempt_conflicts=args.attempt_conflicts or None,
                         size_conflicts=(args.attempt_conflicts // 2) or None, solid_leaves=not args.plane_leaves,
                         volume_samples=args.volume_samples, greedy_path=not args.no_greedy_path,
+                        complement_path=not args.no_complement_path,
                         progress=progress)
     generation = None
     if bsh_target is not None:

@@ -38,7 +38,8 @@ from typing import Callable
 import numpy as np
 
 from ..csg.evaluate import leaf_count, node_count
-from ..csg.tree import EMPTY, Intersection, Node, Union
+from ..csg.solids import Box
+from ..csg.tree import EMPTY, Difference, Intersection, Leaf, Node, Union
 from ..encodings.template import Literals, distinct_columns, program_tree
 from ..errors import InputError
 from ..problem import Problem
@@ -233,6 +234,24 @@ def greedy_cover(problem: Problem, literals: Literals) -> Node:
         return _algorithm1(positives, np.zeros(0, int))
     finally:
         _init_worker(previous)
+
+
+def complement_cover(problem: Problem, literals: Literals) -> Node:
+    """The sampled box minus Algorithm 1's cover of all *negative* CITs.
+
+    The same greedy cover with the labels swapped: each term intersects literals true
+    at one uncovered negative CIT until it excludes every positive. A part with many
+    holes and pockets (most of the benchmark's machined parts) is often described
+    by far fewer terms from outside than from inside (model 133: 975 raw nodes
+    against 1325, 106 after the optimization pass against 167). Valid on every CIT
+    by construction, like :func:`greedy_cover`.
+    """
+    labels = np.asarray(problem.labels, bool)
+    box = Leaf(Box.from_bounds(problem.bbox[0], problem.bbox[1]))
+    if labels.all():
+        return box
+    swapped = dataclasses.replace(problem, labels=~labels)
+    return Difference(box, greedy_cover(swapped, literals))
 
 
 def _assemble(path: str, done: dict) -> tuple[Node, set[str]]:
@@ -614,4 +633,4 @@ def _algorithm1(positives: np.ndarray, columns: np.ndarray) -> Node:
     return terms[0] if len(terms) == 1 else Union(*terms)
 
 
-__all__ = ["DivideOptions", "SegmentRecord", "segment_groups", "divide_and_conquer", "greedy_cover", "relevant_columns", "split_part"]
+__all__ = ["DivideOptions", "SegmentRecord", "segment_groups", "divide_and_conquer", "complement_cover", "greedy_cover", "relevant_columns", "split_part"]

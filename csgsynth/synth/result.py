@@ -54,10 +54,12 @@ class Result:
             + ("  [time limit reached]" if m.get("timed_out") else ""),
         ]
         if m.get("greedy_nodes") is not None:
+            complement = m.get("complement_nodes")
             lines.append(f"tree from the {m.get('path')} path (CEGIS {m.get('cegis_nodes')} nodes,"
-                         f" greedy cover optimized {m['greedy_nodes']} nodes)")
+                         f" greedy cover optimized {m['greedy_nodes']} nodes"
+                         + ("" if complement is None else f", box minus the negatives' cover {complement} nodes") + ")")
             fell = [r for r in self.segments if r.status == "fallback"]
-            if m.get("path") == "greedy" and fell:
+            if m.get("path") != "cegis" and fell:
                 lines.append(f"the CEGIS path's tree (not kept) had {len(fell)} parts on Algorithm 1: "
                              + ", ".join(f"{r.path} ({r.reason})" for r in fell[:10]) + (" ..." if len(fell) > 10 else ""))
         opt = self.info.get("optimization") or {}

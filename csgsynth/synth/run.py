@@ -22,7 +22,7 @@ from ..csg.tree import Intersection, Leaf, Node
 from ..errors import InputError
 from ..geometry.cit import sign_keys, sign_matrix
 from ..problem import PROBLEM_KIND, Problem
-from .divide import DivideOptions, divide_and_conquer, greedy_cover, segment_groups
+from .divide import DivideOptions, complement_cover, divide_and_conquer, greedy_cover, segment_groups
 from .naive import naive_tree
 from .result import Result
 from .simplify import simplify
@@ -98,6 +98,7 @@ def synthesize(
     scheduler: str | None = None,
     scheduler_min_segments: int = DASK_MIN_SEGMENTS,
     greedy_path: bool = True,
+    complement_path: bool = True,
 ) -> Result:
     """Synthesize a compact CSG tree for ``model``.
 
@@ -154,6 +155,13 @@ def synthesize(
         ``metrics["cegis_nodes"]`` and ``metrics["greedy_nodes"]`` what each gave; the
         segment records and ``nodes_before_*`` describe the winner's path (the greedy
         path has no segments).
+    complement_path : bool
+        With ``greedy_path``, also put the sampled box minus Algorithm 1's greedy
+        cover of all *negatives* (:func:`~csgsynth.synth.divide.complement_cover`)
+        through the same stages; the two covers share the greedy stage's budget
+        evenly. ``metrics["path"]`` is ``"complement"`` when it gave the smallest tree
+        (ties go to CEGIS, then the positive cover), ``metrics["complement_nodes"]``
+        what it gave.
 
     Returns
     -------
@@ -189,15 +197,21 @@ def synthesize(
     clock = time.perf_counter()
     literals = literals_from_problem(problem)
     timing["literals"] = time.perf_counter() - clock
-    greedy = greedy_raw = None
+    greedy = greedy_raw = complement = None
     if greedy_path:
         clock = time.perf_counter()
         report("greedy", "Algorithm 1 cover of all positives, simplified and optimized")
         share = GREEDY_PASS_TIME if timeout is None else float(np.clip(GREEDY_PASS_SHARE * timeout, 1.0, GREEDY_PASS_TIME))
+        if complement_path:
+            share = max(share / 2, 1.0)
         greedy_raw = greedy_cover(problem, literals)
         greedy = _finish(greedy_raw, problem, minimizer, seed, lambda: share, solid_leaves)
-        timing["greedy"] = time.perf_counter() - clock
         report("greedy", f"{greedy.nodes} nodes")
+        if complement_path:
+            report("greedy", "the box minus Algorithm 1's cover of all negatives, simplified and optimized")
+            complement = _finish(complement_cover(problem, literals), problem, minimizer, seed, lambda: share, solid_leaves)
+            report("greedy", f"{complement.nodes} nodes")
+        timing["greedy"] = time.perf_counter() - clock
     clock = time.perf_counter()
     report("synth", f"{len(problem.positive)} positive / {len(problem.negative)} negative CITs, {len(literals.nodes)} literals")
     if scheduler and len(segment_groups(problem)) < scheduler_min_segments:
@@ -223,10 +237,12 @@ def synthesize(
 
         cegis = _finish(raw, problem, minimizer, seed, budget, solid_leaves, report=report, timing=timing)
     path, chosen = "cegis", cegis
-    if greedy is not None and greedy.nodes < cegis.nodes:
-        path, chosen = "greedy", greedy
+    for name, other in (("greedy", greedy), ("complement", complement)):
+        if other is not None and other.nodes < chosen.nodes:
+            report("greedy", f"the {name} path's tree is smaller ({other.nodes} against {chosen.nodes} nodes): kept")
+            path, chosen = name, other
+    if path != "cegis":
         records = [dataclasses.replace(r, used=False) for r in records]  # no part tree is in it
-        report("greedy", f"the greedy path's tree is smaller ({greedy.nodes} against {cegis.nodes} nodes): kept")
     tree, counts, optimization = chosen.tree, chosen.counts, chosen.optimization
     clock = time.perf_counter()
     cit_errors = int(np.sum(inside(tree, problem.points) != problem.labels))
@@ -243,6 +259,7 @@ def synthesize(
         "path": path,
         "cegis_nodes": cegis.nodes,
         "greedy_nodes": None if greedy is None else greedy.nodes,
+        "complement_nodes": None if complement is None else complement.nodes,
         "nodes_before_simplify": counts[0],
         "nodes_before_optimize": counts[1],
         "nodes_before_contract": counts[2],
@@ -266,7 +283,7 @@ def synthesize(
                         "attempt_time": attempt_time, "size_time": size_time, "max_leaves": max_leaves,
                         "attempt_conflicts": attempt_conflicts, "size_conflicts": size_conflicts,
                         "minimizer": minimizer, "solid_leaves": solid_leaves, "scheduler": scheduler,
-                        "greedy_path": greedy_path},
+                        "greedy_path": greedy_path, "complement_path": greedy_path and complement_path},
             "optimization": optimization}
     return Result(tree, problem, metrics, info, tuple(records))
 
