@@ -119,3 +119,20 @@ def test_complement_cover_reaches_the_slotted_bars_seven_nodes():
     # Nothing is lost between the sampled CITs either.
     pts = np.random.default_rng(2).uniform(problem.bbox[0], problem.bbox[1], (50_000, 3))
     assert np.array_equal(inside(finished.tree, pts), inside(truth, pts))
+
+
+def test_divide_and_conquer_over_the_negatives_gives_a_valid_box_minus_tree():
+    from csgsynth.synth.divide import box_minus, swapped_problem
+
+    truth, problem = _comb()
+    swapped = swapped_problem(problem)
+    assert np.array_equal(swapped.labels, ~problem.labels)
+    # Every negative CIT (and only those) is in a segment of at most 24 (the front end's default).
+    assert np.array_equal(swapped.segments >= 0, ~problem.labels)
+    assert np.bincount(swapped.segments[swapped.segments >= 0]).max() <= 24
+    cover, records = divide_and_conquer(swapped, literals_from_problem(problem),
+                                        DivideOptions(attempt_time=30, size_time=None, max_leaves=6))
+    assert _valid(cover, swapped)
+    tree = box_minus(problem, cover)
+    assert _valid(tree, problem)
+    assert all(r.status != "fallback" for r in records)

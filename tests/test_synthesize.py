@@ -148,8 +148,10 @@ def test_greedy_path_keeps_the_smaller_tree_and_leaves_the_cegis_path_alone():
     # No deadline: the CEGIS path is deterministic and the greedy path does not touch it.
     assert m["cegis_nodes"] == cegis_only.metrics["nodes"] == cegis_only.metrics["cegis_nodes"]
     assert cegis_only.metrics["greedy_nodes"] is None and cegis_only.metrics["path"] == "cegis"
-    paths = {"cegis": m["cegis_nodes"], "greedy": m["greedy_nodes"], "complement": m["complement_nodes"]}
+    paths = {"cegis": m["cegis_nodes"], "complement-cegis": m["complement_cegis_nodes"], "greedy": m["greedy_nodes"],
+             "complement": m["complement_nodes"]}
+    assert None not in paths.values()
     assert m["nodes"] == min(paths.values()) == node_count(both.tree)
-    assert m["path"] == min(paths, key=paths.get)  # the first of the smallest: CEGIS, then greedy, then complement
+    assert m["path"] == min(paths, key=paths.get)  # the first of the smallest, in this order
     assert np.array_equal(inside(both.tree, problem.points), problem.labels)
     assert "greedy" in both.summary() and "greedy s" not in both.summary()

@@ -246,12 +246,34 @@ def complement_cover(problem: Problem, literals: Literals) -> Node:
     against 1325, 106 after the optimization pass against 167). Valid on every CIT
     by construction, like :func:`greedy_cover`.
     """
-    labels = np.asarray(problem.labels, bool)
-    box = Leaf(Box.from_bounds(problem.bbox[0], problem.bbox[1]))
-    if labels.all():
-        return box
-    swapped = dataclasses.replace(problem, labels=~labels)
-    return Difference(box, greedy_cover(swapped, literals))
+    if np.all(problem.labels):
+        return Leaf(Box.from_bounds(problem.bbox[0], problem.bbox[1]))
+    return box_minus(problem, greedy_cover(swapped_problem(problem, segmented=False), literals))
+
+
+def swapped_problem(problem: Problem, *, segmented: bool = True) -> Problem:
+    """``problem`` with inside and outside swapped: its positives are the negative CITs.
+
+    With ``segmented``, those are split into HAC segments as the front end splits the
+    positives (its ``max_segment_size`` and ``segment_distance``, from the problem's
+    meta when it has them), so that divide and conquer can cover the negatives part
+    by part; the box minus that cover is then a tree of the original problem.
+    """
+    from ..geometry.segment import segment_positive_cits
+
+    swapped = dataclasses.replace(problem, labels=~np.asarray(problem.labels, bool),
+                                  segments=-np.ones(len(problem.labels), int))
+    if not segmented:
+        return swapped
+    front = (problem.meta or {}).get("options") or {}
+    segments = segment_positive_cits(swapped, max_size=int(front.get("max_segment_size", 24)),
+                                     distance=str(front.get("segment_distance", "hamming")))
+    return dataclasses.replace(swapped, segments=segments)
+
+
+def box_minus(problem: Problem, cover: Node) -> Node:
+    """The problem's sampled box minus ``cover``."""
+    return Difference(Leaf(Box.from_bounds(problem.bbox[0], problem.bbox[1])), cover)
 
 
 def _assemble(path: str, done: dict) -> tuple[Node, set[str]]:
@@ -633,4 +655,4 @@ def _algorithm1(positives: np.ndarray, columns: np.ndarray) -> Node:
     return terms[0] if len(terms) == 1 else Union(*terms)
 
 
-__all__ = ["DivideOptions", "SegmentRecord", "segment_groups", "divide_and_conquer", "complement_cover", "greedy_cover", "relevant_columns", "split_part"]
+__all__ = ["DivideOptions", "SegmentRecord", "segment_groups", "divide_and_conquer", "box_minus", "complement_cover", "greedy_cover", "relevant_columns", "split_part", "swapped_problem"]

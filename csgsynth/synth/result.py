@@ -54,10 +54,12 @@ class Result:
             + ("  [time limit reached]" if m.get("timed_out") else ""),
         ]
         if m.get("greedy_nodes") is not None:
-            complement = m.get("complement_nodes")
+            complement, split = m.get("complement_nodes"), m.get("complement_cegis_nodes")
             lines.append(f"tree from the {m.get('path')} path (CEGIS {m.get('cegis_nodes')} nodes,"
-                         f" greedy cover optimized {m['greedy_nodes']} nodes"
-                         + ("" if complement is None else f", box minus the negatives' cover {complement} nodes") + ")")
+                         + ("" if split is None else f" box minus the CEGIS cover of the negatives {split} nodes,")
+                         + f" greedy cover optimized {m['greedy_nodes']} nodes"
+                         + ("" if complement is None else f", box minus the negatives' greedy cover {complement} nodes")
+                         + ")")
             fell = [r for r in self.segments if r.status == "fallback"]
             if m.get("path") != "cegis" and fell:
                 lines.append(f"the CEGIS path's tree (not kept) had {len(fell)} parts on Algorithm 1: "
@@ -70,8 +72,10 @@ class Result:
         if "rel_volume_error" in m:
             lines.append(f"rel. volume error {m['rel_volume_error']:.4%}  hausdorff {m.get('hausdorff_rel', float('nan')):.4%}")
         if self.fallback_segments:
-            lines.append("fallback (Algorithm 1): " + ", ".join(
-                f"{r.path} ({r.reason})" for r in self.segments if r.used and r.status == "fallback"))
+            fell = [r for r in self.segments if r.used and r.status == "fallback"]
+            shown = ", ".join(f"{r.path} ({r.reason})" for r in fell[:10])
+            lines.append(f"fallback (Algorithm 1) on {len(fell)} parts: {shown}"
+                         + (f" and {len(fell) - 10} more (all in the report's segments)" if len(fell) > 10 else ""))
         lines.append("time  " + "  ".join(f"{k} {v:.2f}s" for k, v in timing.items()))
         return "\n".join(lines)
 

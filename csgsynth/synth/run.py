@@ -22,7 +22,8 @@ from ..csg.tree import Intersection, Leaf, Node
 from ..errors import InputError
 from ..geometry.cit import sign_keys, sign_matrix
 from ..problem import PROBLEM_KIND, Problem
-from .divide import DivideOptions, complement_cover, divide_and_conquer, greedy_cover, segment_groups
+from .divide import (DivideOptions, box_minus, complement_cover, divide_and_conquer, greedy_cover, segment_groups,
+                     swapped_problem)
 from .naive import naive_tree
 from .result import Result
 from .simplify import simplify
@@ -197,19 +198,19 @@ def synthesize(
     clock = time.perf_counter()
     literals = literals_from_problem(problem)
     timing["literals"] = time.perf_counter() - clock
-    greedy = greedy_raw = complement = None
+    greedy = complement = None
+    raws: dict[str, Node] = {}
     if greedy_path:
         clock = time.perf_counter()
         report("greedy", "Algorithm 1 cover of all positives, simplified and optimized")
         share = GREEDY_PASS_TIME if timeout is None else float(np.clip(GREEDY_PASS_SHARE * timeout, 1.0, GREEDY_PASS_TIME))
-        if complement_path:
-            share = max(share / 2, 1.0)
-        greedy_raw = greedy_cover(problem, literals)
-        greedy = _finish(greedy_raw, problem, minimizer, seed, lambda: share, solid_leaves)
+        raws["greedy"] = greedy_cover(problem, literals)
+        greedy = _finish(raws["greedy"], problem, minimizer, seed, lambda: share, solid_leaves)
         report("greedy", f"{greedy.nodes} nodes")
         if complement_path:
             report("greedy", "the box minus Algorithm 1's cover of all negatives, simplified and optimized")
-            complement = _finish(complement_cover(problem, literals), problem, minimizer, seed, lambda: share, solid_leaves)
+            raws["complement"] = complement_cover(problem, literals)
+            complement = _finish(raws["complement"], problem, minimizer, seed, lambda: share, solid_leaves)
             report("greedy", f"{complement.nodes} nodes")
         timing["greedy"] = time.perf_counter() - clock
     clock = time.perf_counter()
@@ -220,28 +221,53 @@ def synthesize(
                             max_leaves=max_leaves, deadline=deadline, seed=seed,
                             attempt_conflicts=attempt_conflicts, size_conflicts=size_conflicts,
                             scheduler=scheduler)
-    raw, records = divide_and_conquer(problem, literals, options)
-    timing["synth"] = time.perf_counter() - clock
-    if greedy is not None and raw is greedy_raw:
-        # No CEGIS part made it in (no time was left): the same tree as the greedy path's.
-        report("simplify", "divide and conquer gave the greedy cover itself: the greedy path's result")
-        cegis = greedy
-    else:
+    # Divide and conquer over the positives ("cegis") and, with the complement path,
+    # over the negatives ("complement-cegis": the box minus their cover). The side
+    # whose greedy cover came out smaller goes first and gets half of the time left
+    # before the deadline, the other side the rest (and whatever the first left).
+    sides = ["cegis"]
+    if complement is not None and len(problem.negative):
+        sides = ["complement-cegis", "cegis"] if complement.nodes < greedy.nodes else ["cegis", "complement-cegis"]
+    window = None if deadline is None else time.time()
+    paths: dict[str, _Finished] = {}
+    side_records: dict[str, tuple] = {}
+    side_segments: dict[str, int] = {}
+    for i, side in enumerate(sides):
+        stop = deadline
+        if deadline is not None and i + 1 < len(sides):
+            stop = window + max(deadline - window, 0.0) / len(sides)
+        target = problem if side == "cegis" else swapped_problem(problem)
+        raw, side_records[side] = divide_and_conquer(target, literals, dataclasses.replace(options, deadline=stop))
+        side_segments[side] = len({int(v) for v in target.segments if v >= 0}) or 1
+        fallback = "greedy"
+        if side != "cegis":
+            raw, fallback = box_minus(problem, raw), "complement"
+        if fallback in raws and raw is raws[fallback]:
+            # No CEGIS part made it in (no time was left): the same tree as that path's.
+            report("simplify", f"divide and conquer gave the {fallback} cover itself: that path's result")
+            paths[side] = greedy if fallback == "greedy" else complement
+            continue
         if not np.array_equal(inside(raw, problem.points), problem.labels):  # pragma: no cover - a bug guard
-            bad = [r.path for r in records if r.status != "split"]
+            bad = [r.path for r in side_records[side] if r.status != "split"]
             report("synth", f"the union of part trees misclassifies CITs (parts {bad}); using Algorithm 1")
             raw = naive_tree(problem)
 
         def budget() -> float:  # what is left of the timeout when the optimization pass starts
             return 60.0 if timeout is None else float(np.clip(wall_start + timeout - time.time(), 3.0, 60.0))
 
-        cegis = _finish(raw, problem, minimizer, seed, budget, solid_leaves, report=report, timing=timing)
+        side_timing: dict = {}
+        paths[side] = _finish(raw, problem, minimizer, seed, budget, solid_leaves, report=report, timing=side_timing)
+        for key, value in side_timing.items():
+            timing[key] = timing.get(key, 0.0) + value
+    timing["synth"] = time.perf_counter() - clock - sum(timing.get(k, 0.0) for k in ("simplify", "optimize", "contract"))
+    cegis = paths["cegis"]
     path, chosen = "cegis", cegis
-    for name, other in (("greedy", greedy), ("complement", complement)):
+    for name, other in (("complement-cegis", paths.get("complement-cegis")), ("greedy", greedy), ("complement", complement)):
         if other is not None and other.nodes < chosen.nodes:
             report("greedy", f"the {name} path's tree is smaller ({other.nodes} against {chosen.nodes} nodes): kept")
             path, chosen = name, other
-    if path != "cegis":
+    records = side_records.get(path, side_records["cegis"])
+    if path not in side_records:
         records = [dataclasses.replace(r, used=False) for r in records]  # no part tree is in it
     tree, counts, optimization = chosen.tree, chosen.counts, chosen.optimization
     clock = time.perf_counter()
@@ -258,6 +284,7 @@ def synthesize(
         "primitives": leaf_count(tree),
         "path": path,
         "cegis_nodes": cegis.nodes,
+        "complement_cegis_nodes": paths["complement-cegis"].nodes if "complement-cegis" in paths else None,
         "greedy_nodes": None if greedy is None else greedy.nodes,
         "complement_nodes": None if complement is None else complement.nodes,
         "nodes_before_simplify": counts[0],
@@ -268,7 +295,7 @@ def synthesize(
         "volume_samples": checked,
         "volume_errors": volume_errors,
         "volume_mesh_disagreements": mesh_errors,
-        "segments": len({int(s) for s in problem.segments if s >= 0}) or 1,
+        "segments": side_segments.get(path, side_segments["cegis"]),
         "parts": len(used),
         "optimal_segments": sum(r.optimal for r in used),
         "fallback_segments": sum(r.status == "fallback" for r in used),
