@@ -51,11 +51,11 @@ def register(subparsers) -> None:
                         help="keep one leaf per plane halfspace (default: planes are gathered into box and capped-"
                              "cylinder leaves, as InverseCSG's cubes and cylinders; the solid is the same)")
     parser.add_argument("--no-greedy-path", action="store_true",
-                        help="CEGIS trees only (default: Algorithm 1's greedy cover of all positives, and the box "
-                             "minus its cover of all negatives, are optimized too, and the smallest tree kept)")
+                        help="CEGIS over the positives only (default: Algorithm 1's greedy covers of all positives "
+                             "and of all negatives, and a CEGIS cover of the negatives, each subtracted from the box, "
+                             "are tried too, and the smallest tree kept)")
     parser.add_argument("--no-complement-path", action="store_true",
-                        help="with the greedy path, optimize the cover of the positives only (not the box minus "
-                             "the cover of the negatives)")
+                        help="cover the positives only (no box minus a greedy or CEGIS cover of the negatives)")
     parser.add_argument("--bsh", default=None, metavar="PATH",
                         help="also write the BSH (boundary-sampled halfspaces) of the tree here (.json)")
     parser.add_argument("--bsh-resolution", type=int, default=64,

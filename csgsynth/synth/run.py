@@ -151,18 +151,25 @@ def synthesize(
         Also put Algorithm 1's greedy cover of all positives (no CEGIS) through
         simplification, the optimization pass (at most :data:`GREEDY_PASS_TIME` s and
         :data:`GREEDY_PASS_SHARE` of ``timeout``, taken from the synthesis share) and the
-        contraction, before divide and conquer, and return the smaller of the two
-        trees (the CEGIS one on a tie). ``metrics["path"]`` says which won,
+        contraction, before divide and conquer, and return the smallest tree (the
+        CEGIS one on a tie; see ``complement_path``). ``metrics["path"]`` says which won,
         ``metrics["cegis_nodes"]`` and ``metrics["greedy_nodes"]`` what each gave; the
         segment records and ``nodes_before_*`` describe the winner's path (the greedy
         path has no segments).
     complement_path : bool
-        With ``greedy_path``, also put the sampled box minus Algorithm 1's greedy
-        cover of all *negatives* (:func:`~csgsynth.synth.divide.complement_cover`)
-        through the same stages; the two covers share the greedy stage's budget
-        evenly. ``metrics["path"]`` is ``"complement"`` when it gave the smallest tree
-        (ties go to CEGIS, then the positive cover), ``metrics["complement_nodes"]``
-        what it gave.
+        With ``greedy_path``, also work from outside: the sampled box minus
+        Algorithm 1's greedy cover of all *negatives*
+        (:func:`~csgsynth.synth.divide.complement_cover`) through the same stages as
+        the greedy cover (path ``"complement"``), and divide and conquer over HAC
+        segments of the negatives, the box minus their union
+        (:func:`~csgsynth.synth.divide.swapped_problem`, path ``"complement-cegis"``).
+        The side whose greedy cover came out smaller divides and conquers first, with
+        half of the time left before the deadline. The smallest tree is kept, ties
+        in the order cegis, complement-cegis, greedy, complement;
+        ``metrics["complement_nodes"]`` and ``metrics["complement_cegis_nodes"]`` say
+        what the two gave. Machined parts with pockets and holes are often far
+        smaller from outside (model 133: 91 nodes against 190 for CEGIS over the
+        positives).
 
     Returns
     -------
