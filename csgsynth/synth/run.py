@@ -43,6 +43,10 @@ DASK_MIN_SEGMENTS = 10
 # came down to 724: the big covers need the time.
 GREEDY_PASS_TIME = 60.0
 GREEDY_PASS_SHARE = 0.4
+# With the complement path, the share of divide and conquer's time (to the deadline)
+# that the first side gets. Half and half cost time-bound models on the first side
+# (039: 159 nodes with all the time, 171 with half).
+MAIN_SIDE_SHARE = 0.75
 
 
 def load_input(model, *, seed: int = 0, frontend_options=None, progress=None):
@@ -164,7 +168,7 @@ def synthesize(
         segments of the negatives, the box minus their union
         (:func:`~csgsynth.synth.divide.swapped_problem`, path ``"complement-cegis"``).
         The side whose greedy cover came out smaller divides and conquers first, with
-        half of the time left before the deadline. The smallest tree is kept, ties
+        :data:`MAIN_SIDE_SHARE` of the time left before the deadline. The smallest tree is kept, ties
         in the order cegis, complement-cegis, greedy, complement;
         ``metrics["complement_nodes"]`` and ``metrics["complement_cegis_nodes"]`` say
         what the two gave. Machined parts with pockets and holes are often far
@@ -230,8 +234,9 @@ def synthesize(
                             scheduler=scheduler)
     # Divide and conquer over the positives ("cegis") and, with the complement path,
     # over the negatives ("complement-cegis": the box minus their cover). The side
-    # whose greedy cover came out smaller goes first and gets half of the time left
-    # before the deadline, the other side the rest (and whatever the first left).
+    # whose greedy cover came out smaller (the positives' on a tie) goes first and gets
+    # MAIN_SIDE_SHARE of the time left before the deadline, the other side the rest
+    # (and whatever the first left).
     sides = ["cegis"]
     if complement is not None and len(problem.negative):
         sides = ["complement-cegis", "cegis"] if complement.nodes < greedy.nodes else ["cegis", "complement-cegis"]
@@ -242,7 +247,7 @@ def synthesize(
     for i, side in enumerate(sides):
         stop = deadline
         if deadline is not None and i + 1 < len(sides):
-            stop = window + max(deadline - window, 0.0) / len(sides)
+            stop = window + MAIN_SIDE_SHARE * max(deadline - window, 0.0)
         target = problem if side == "cegis" else swapped_problem(problem)
         raw, side_records[side] = divide_and_conquer(target, literals, dataclasses.replace(options, deadline=stop))
         side_segments[side] = len({int(v) for v in target.segments if v >= 0}) or 1
