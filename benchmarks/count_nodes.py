@@ -3,8 +3,12 @@
 Counts every one of the 50 benchmark models with csgsynth's own SCAD reader and
 ``node_count`` (leaves + boolean operators, bounding-box clip cube included) and
 prints them beside the independent counts in ``published.json``; the mean is about 122.
+With ``--errors``, also each tree's relative volume error against the model's mesh,
+read as OpenSCAD draws it (``$fn = 12`` polygons) and with round primitives meshed finely
+(:func:`csgsynth.bench.inversecsg.inversecsg_tree_errors`): how close the counted
+trees are to the shapes they stand for.
 
-    python benchmarks/count_nodes.py [--data ../shared/benchmarks/inversecsg] [--out benchmarks/results/count_nodes.json]
+    python benchmarks/count_nodes.py [--data ../shared/benchmarks/inversecsg] [--out benchmarks/results/count_nodes.json] [--errors]
 """
 
 from __future__ import annotations
@@ -37,24 +41,50 @@ def count_models(data: Path) -> list[dict]:
     return rows
 
 
+def add_volume_errors(rows: list[dict], data: Path) -> None:
+    """``rel_volume_error`` and ``rel_volume_error_round`` of each row's tree against its mesh."""
+    import trimesh
+
+    from csgsynth.bench.inversecsg import inversecsg_tree_errors
+
+    for r in rows:
+        mesh = trimesh.load(data / r["model"] / "csg_high_res.off", process=False, force="mesh")
+        errors = inversecsg_tree_errors(data / r["model"], mesh)
+        r["rel_volume_error"] = errors.get("inversecsg_rel_volume_error")
+        r["rel_volume_error_round"] = errors.get("inversecsg_rel_volume_error_round")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="the inversecsg benchmark folder")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "count_nodes.json")
+    parser.add_argument("--errors", action="store_true",
+                        help="also the trees' volume errors against the meshes (about a minute)")
     args = parser.parse_args(argv)
     if not args.data.is_dir():
         print(f"count_nodes: no benchmark data at {args.data}", file=sys.stderr)
         return 2
     rows = count_models(args.data)
-    print(f"{'model':>6} {'leaves':>7} {'ops':>5} {'nodes':>6} {'published':>9}  match")
+    if args.errors:
+        add_volume_errors(rows, args.data)
+    def pct(value) -> str:
+        return "–" if value is None else f"{value:.2%}"
+
+    errors = " vol.err($fn) vol.err(round)" if args.errors else ""
+    print(f"{'model':>6} {'leaves':>7} {'ops':>5} {'nodes':>6} {'published':>9}  match{errors}")
     for r in rows:
         match = "yes" if r["nodes"] == r["published"] else "NO"
-        print(f"{r['model']:>6} {r['leaves']:>7} {r['ops']:>5} {r['nodes']:>6} {r['published']:>9}  {match}")
+        extra = f" {pct(r['rel_volume_error']):>12} {pct(r['rel_volume_error_round']):>14}" if args.errors else ""
+        print(f"{r['model']:>6} {r['leaves']:>7} {r['ops']:>5} {r['nodes']:>6} {r['published']:>9}  {match:>5}{extra}")
     mean = sum(r["nodes"] for r in rows) / len(rows)
     mean_published = sum(r["published"] for r in rows) / len(rows)
     matches = sum(r["nodes"] == r["published"] for r in rows)
     print(f"mean nodes {mean:.2f} (published {mean_published:.2f}); {matches}/{len(rows)} models match; "
           f"read time {sum(r['read_seconds'] for r in rows):.2f} s")
+    if args.errors:
+        for key in ("rel_volume_error", "rel_volume_error_round"):
+            off = [r["model"] for r in rows if (r[key] or 0) > 0.01]
+            print(f"{key}: > 1% on {len(off)} models: {' '.join(off)}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     summary = {"models": rows, "mean_nodes": mean, "mean_published": mean_published, "matches": matches}
     args.out.write_text(json.dumps(summary, indent=1) + "\n")

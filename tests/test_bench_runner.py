@@ -129,3 +129,20 @@ def test_local_cluster_runs_three_real_models_like_a_single_process(tmp_path):
     out1, _ = runs[1]
     for m in models[:2]:
         assert (out1 / "trees" / f"{m}.json").read_bytes() == (out2 / "trees" / f"{m}.json").read_bytes()
+
+
+def test_inversecsg_tree_errors_reads_the_program_as_drawn_and_with_fine_round_primitives(tmp_path):
+    """A $fn = 12 cylinder against a finely meshed cylinder: the 12-gon prism misses
+    1 - 3/pi of the volume (4.5%); meshed with 64 fragments it is within 0.2%."""
+    import math
+
+    from csgsynth.bench.inversecsg import inversecsg_tree_errors
+    from csgsynth.csg.mesh import to_trimesh
+    from csgsynth.csg.solids import CappedCone
+    from csgsynth.csg.tree import Leaf
+
+    (tmp_path / "sketch_final.scad").write_text("cylinder(h = 2, r = 1, $fn = 12);\n")
+    mesh = to_trimesh(Leaf(CappedCone((0, 0, 0), (0, 0, 1), 2, 1, 1, 512)))
+    errors = inversecsg_tree_errors(tmp_path, mesh)
+    assert abs(errors["inversecsg_rel_volume_error"] - (1 - 3 / math.pi)) < 2e-3
+    assert errors["inversecsg_rel_volume_error_round"] < 2e-3

@@ -71,19 +71,39 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
             row[key] = None
             row[f"{key}_error"] = f"{type(exc).__name__}: {exc}"
     if (folder / "sketch_final.scad").exists():
-        # InverseCSG's own tree against the same mesh: a count from a tree further
-        # from the mesh than ours is not the same quality bar.
-        try:
-            row["inversecsg_rel_volume_error"] = float(rel_volume_error(read_scad(folder / "sketch_final.scad"), mesh))
-        except Exception as exc:  # noqa: BLE001 - a metric failure is reported, not fatal
-            row["inversecsg_rel_volume_error"] = None
-            row["inversecsg_rel_volume_error_error"] = f"{type(exc).__name__}: {exc}"
+        row.update(inversecsg_tree_errors(folder, mesh))
     if trees_dir:
         path = Path(trees_dir) / f"{folder.name}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(dumps(result.tree))
         row["tree_path"] = str(Path("trees") / path.name)
     row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return row
+
+
+def inversecsg_tree_errors(folder, mesh) -> dict:
+    """Relative volume error of InverseCSG's own tree (``sketch_final.scad``) against the mesh.
+
+    A count from a tree further from the mesh than ours is not the same quality bar.
+    Two readings: ``inversecsg_rel_volume_error``, the program as OpenSCAD draws it
+    (its cylinders and spheres are ``$fn = 12`` polygons), and
+    ``inversecsg_rel_volume_error_round``, every cylinder and sphere meshed with at
+    least 64 fragments, as our own trees are (their ``$fn`` taken as a display
+    setting; the fairer figure for InverseCSG's solver, which works with round
+    primitives). A failure is reported, not raised.
+    """
+    from ..csg.scad import read_scad
+    from ..metrics import rel_volume_error
+
+    row: dict = {}
+    tree = None
+    for key, fragments in (("inversecsg_rel_volume_error", None), ("inversecsg_rel_volume_error_round", 64)):
+        try:
+            tree = tree or read_scad(Path(folder) / "sketch_final.scad")
+            row[key] = float(rel_volume_error(tree, mesh, min_fragments=fragments))
+        except Exception as exc:  # noqa: BLE001 - a metric failure is reported, not fatal
+            row[key] = None
+            row[f"{key}_error"] = f"{type(exc).__name__}: {exc}"
     return row
 
 
@@ -105,7 +125,7 @@ def markdown_table(records: dict[str, dict]) -> str:
     def fmt(value, spec):
         return "–" if value is None else format(value, spec)
 
-    head = ("| model | status | nodes | plane leaves | InverseCSG | its vol. err | truth | valid | rel. vol. err | Hausdorff "
+    head = ("| model | status | nodes | plane leaves | InverseCSG | its vol. err (round) | truth | valid | rel. vol. err | Hausdorff "
             "| front s | synth s "
             "| opt s | greedy s | total s | path | optimal / parts | fallback |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
@@ -119,7 +139,7 @@ def markdown_table(records: dict[str, dict]) -> str:
         front = sum(v for k, v in t.items() if k not in ("synth", "simplify", "optimize", "contract", "validate", "total", "greedy", "literals"))
         lines.append(
             f"| {model} | ok | {r['nodes']} | {fmt(r.get('nodes_before_contract'), 'd')} "
-            f"| {fmt(r.get('inversecsg_nodes'), 'd')} | {fmt(r.get('inversecsg_rel_volume_error'), '.3%')} "
+            f"| {fmt(r.get('inversecsg_nodes'), 'd')} | {fmt(r.get('inversecsg_rel_volume_error_round'), '.3%')} "
             f"| {fmt(r.get('gt_nodes'), 'd')} "
             f"| {r.get('valid')} | {fmt(r.get('rel_volume_error'), '.3%')} | {fmt(r.get('hausdorff_rel'), '.3%')} "
             f"| {front:.1f} | {t.get('synth', 0):.1f} | {t.get('optimize', 0):.1f} | {t.get('greedy', 0):.1f} | {t.get('total', 0):.1f} "
@@ -134,9 +154,9 @@ def markdown_table(records: dict[str, dict]) -> str:
                if all("nodes_before_contract" in r for r in done) else "")
             + (f" (InverseCSG {sum(r['inversecsg_nodes'] for r in paired) / len(paired):.1f})" if paired else "")
             + f", above InverseCSG: {sum(r['nodes'] > r['inversecsg_nodes'] for r in paired)}"
-            + (f" ({sum(r['nodes'] > r['inversecsg_nodes'] and (r.get('inversecsg_rel_volume_error') or 0) > 0.01 for r in paired)}"
-               " of them where InverseCSG's tree is more than 1% off the mesh in volume)"
-               if any("inversecsg_rel_volume_error" in r for r in paired) else "")
+            + (f" ({sum(r['nodes'] > r['inversecsg_nodes'] and (r.get('inversecsg_rel_volume_error_round') or 0) > 0.01 for r in paired)}"
+               " of them where InverseCSG's tree, with its round primitives meshed finely, is more than 1% off the mesh in volume)"
+               if any("inversecsg_rel_volume_error_round" in r for r in paired) else "")
             + f", valid: {sum(bool(r.get('valid')) for r in done)}"
             + f", rel. volume error > 1%: {sum((r.get('rel_volume_error') or 0) > 0.01 for r in done)}"
             + f", slowest {max(r['timing'].get('total', 0) for r in done):.0f} s"
@@ -144,4 +164,4 @@ def markdown_table(records: dict[str, dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["MODELS", "run_model", "benchmark_tasks", "markdown_table", "default_data_dir"]
+__all__ = ["MODELS", "run_model", "benchmark_tasks", "inversecsg_tree_errors", "markdown_table", "default_data_dir"]
