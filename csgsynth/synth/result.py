@@ -49,7 +49,8 @@ class Result:
             f"nodes {m['nodes']}  primitives {m['primitives']}  valid {m['valid']}"
             f"  (CIT errors {m['cit_errors']}, volume-sample errors {m['volume_errors']} of {m['volume_samples']};"
             f" mesh disagrees with a pure CIT's label at {m.get('volume_mesh_disagreements', 0)})",
-            f"segments {m['segments']}  optimal {m['optimal_segments']}  fell back {m['fallback_segments']}"
+            ("segments of the negatives " if m.get("path") == "complement-cegis" else "segments ")
+            + f"{m['segments']}  optimal {m['optimal_segments']}  fell back {m['fallback_segments']}"
             + (f"  greedy covers kept {m['greedy_parts']}" if m.get("greedy_parts") else "")
             + ("  [time limit reached]" if m.get("timed_out") else ""),
         ]
@@ -61,7 +62,7 @@ class Result:
                          + ("" if complement is None else f", box minus the negatives' greedy cover {complement} nodes")
                          + ")")
             fell = [r for r in self.segments if r.status == "fallback"]
-            if m.get("path") != "cegis" and fell:
+            if m.get("path") in ("greedy", "complement") and fell:  # the records are the CEGIS side's
                 lines.append(f"the CEGIS path's tree (not kept) had {len(fell)} parts on Algorithm 1: "
                              + ", ".join(f"{r.path} ({r.reason})" for r in fell[:10]) + (" ..." if len(fell) > 10 else ""))
         opt = self.info.get("optimization") or {}
