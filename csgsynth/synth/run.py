@@ -47,6 +47,8 @@ GREEDY_PASS_SHARE = 0.4
 # that the first side gets. Half and half cost time-bound models on the first side
 # (039: 159 nodes with all the time, 171 with half).
 MAIN_SIDE_SHARE = 0.75
+# Rounds of the optimization pass on the contracted tree (each kept only if it shrinks).
+REPASS_ROUNDS = 2
 
 
 def load_input(model, *, seed: int = 0, frontend_options=None, progress=None):
@@ -415,9 +417,11 @@ def _finish(raw: Node, problem: Problem, minimizer, seed: int, budget, solid_lea
     clock = time.perf_counter()
     simplified = node_count(tree)
     optimization: dict = {}
+    limit = 0.0
     if minimizer not in (None, "none"):
         report("optimize", f"{simplified} nodes; optimization pipeline with {minimizer}")
-        tree, optimization = optimize_result(tree, problem, minimizer, seed=seed, time_limit=budget(),
+        limit = budget()
+        tree, optimization = optimize_result(tree, problem, minimizer, seed=seed, time_limit=limit,
                                              solid_leaves=solid_leaves)
     timing["optimize"] = time.perf_counter() - clock
     clock = time.perf_counter()
@@ -426,6 +430,23 @@ def _finish(raw: Node, problem: Problem, minimizer, seed: int, budget, solid_lea
         report("contract", f"{optimized} nodes; planes into box and cylinder leaves")
         tree = _contracted(tree, problem)
     timing["contract"] = time.perf_counter() - clock
+    if solid_leaves and minimizer not in (None, "none"):
+        # The pass again, on the contracted tree, in what is left of its budget: its
+        # box and cylinder leaves are new halfspace groupings the pass can exploit
+        # (148: 67 -> 63 nodes, 144: 28 -> 25).
+        clock = time.perf_counter()
+        for _ in range(REPASS_ROUNDS):
+            left = limit - timing["optimize"] - timing["contract"] - (time.perf_counter() - clock)
+            if left < 1.0:
+                break
+            candidate, again = optimize_result(tree, problem, minimizer, seed=seed, time_limit=left, solid_leaves=True)
+            candidate = _contracted(candidate, problem)
+            if node_count(candidate) >= node_count(tree):
+                break
+            report("optimize", f"{node_count(tree)} -> {node_count(candidate)} nodes: the pass again on the contracted tree")
+            optimization = {**optimization, "repass": [*optimization.get("repass", []), again["nodes"]]}
+            tree = candidate
+        timing["optimize"] += time.perf_counter() - clock
     return _Finished(tree, (node_count(raw), simplified, optimized), optimization)
 
 
