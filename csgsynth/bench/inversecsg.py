@@ -95,15 +95,19 @@ def inversecsg_tree_errors(folder, mesh) -> dict:
     from ..csg.scad import read_scad
     from ..metrics import rel_volume_error
 
+    readings = (("inversecsg_rel_volume_error", None), ("inversecsg_rel_volume_error_round", 64))
     row: dict = {}
-    tree = None
-    for key, fragments in (("inversecsg_rel_volume_error", None), ("inversecsg_rel_volume_error_round", 64)):
+    try:
+        tree = read_scad(Path(folder) / "sketch_final.scad")
+    except Exception as exc:  # noqa: BLE001 - a metric failure is reported, not fatal
+        for key, _ in readings:
+            row[key], row[f"{key}_error"] = None, f"{type(exc).__name__}: {exc}"
+        return row
+    for key, fragments in readings:
         try:
-            tree = tree or read_scad(Path(folder) / "sketch_final.scad")
             row[key] = float(rel_volume_error(tree, mesh, min_fragments=fragments))
         except Exception as exc:  # noqa: BLE001 - a metric failure is reported, not fatal
-            row[key] = None
-            row[f"{key}_error"] = f"{type(exc).__name__}: {exc}"
+            row[key], row[f"{key}_error"] = None, f"{type(exc).__name__}: {exc}"
     return row
 
 

@@ -247,7 +247,7 @@ def complement_cover(problem: Problem, literals: Literals) -> Node:
     by construction, like :func:`greedy_cover`.
     """
     if np.all(problem.labels):
-        return Leaf(Box.from_bounds(problem.bbox[0], problem.bbox[1]))
+        return sampled_box(problem)
     return box_minus(problem, greedy_cover(swapped_problem(problem, segmented=False), literals))
 
 
@@ -271,9 +271,14 @@ def swapped_problem(problem: Problem, *, segmented: bool = True) -> Problem:
     return dataclasses.replace(swapped, segments=segments)
 
 
+def sampled_box(problem: Problem) -> Node:
+    """The problem's sampled box as one leaf."""
+    return Leaf(Box.from_bounds(problem.bbox[0], problem.bbox[1]))
+
+
 def box_minus(problem: Problem, cover: Node) -> Node:
     """The problem's sampled box minus ``cover``."""
-    return Difference(Leaf(Box.from_bounds(problem.bbox[0], problem.bbox[1])), cover)
+    return Difference(sampled_box(problem), cover)
 
 
 def _assemble(path: str, done: dict) -> tuple[Node, set[str]]:
@@ -655,4 +660,4 @@ def _algorithm1(positives: np.ndarray, columns: np.ndarray) -> Node:
     return terms[0] if len(terms) == 1 else Union(*terms)
 
 
-__all__ = ["DivideOptions", "SegmentRecord", "segment_groups", "divide_and_conquer", "box_minus", "complement_cover", "greedy_cover", "relevant_columns", "split_part", "swapped_problem"]
+__all__ = ["DivideOptions", "SegmentRecord", "segment_groups", "divide_and_conquer", "box_minus", "complement_cover", "greedy_cover", "relevant_columns", "sampled_box", "split_part", "swapped_problem"]

@@ -17,13 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from ..csg.evaluate import bounds, inside, leaf_count, node_count
-from ..csg.solids import Box
-from ..csg.tree import Intersection, Leaf, Node
+from ..csg.tree import Intersection, Node
 from ..errors import InputError
 from ..geometry.cit import sign_keys, sign_matrix
 from ..problem import PROBLEM_KIND, Problem
-from .divide import (DivideOptions, box_minus, complement_cover, divide_and_conquer, greedy_cover, segment_groups,
-                     swapped_problem)
+from .divide import (DivideOptions, box_minus, complement_cover, divide_and_conquer, greedy_cover, sampled_box,
+                     segment_groups, swapped_problem)
 from .naive import naive_tree
 from .result import Result
 from .simplify import simplify
@@ -465,8 +464,7 @@ def _bounded(tree: Node, problem: Problem) -> Node:
     box = bounds(tree)
     if box is not None and np.all(np.isfinite(box)):
         return tree
-    clip = Leaf(Box.from_bounds(problem.bbox[0], problem.bbox[1]))
-    return Intersection(clip, tree)
+    return Intersection(sampled_box(problem), tree)
 
 
 def volume_check(tree: Node, problem: Problem, mesh, n: int, seed: int, mesh_samples: int = 200_000) -> tuple[int, int, int]:
