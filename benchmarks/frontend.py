@@ -43,6 +43,8 @@ MODELS = (
 GT_MODELS = "144 145 153 157 158 159 160 161 162".split()
 NOISE_MODELS = "011 096 145 160".split()
 ROUND_KINDS = ("sphere", "cylinder", "cone", "torus")
+GT_TOL = 2e-4
+GT_MIN_AREA = 1e-6
 
 
 def diagonal(mesh) -> float:
@@ -124,8 +126,14 @@ def ground_truth(model_dir: Path, mesh, problem) -> dict:
 
     diag = diagonal(mesh)
     truth = list(dict.fromkeys(surfaces(read_scad(model_dir / "csg.scad"))))
-    patches = surface_faces(truth, mesh, tol=1e-3 * diag)
-    bounding = [s for s, p in zip(truth, patches) if len(p)]
+    # The mesh is rendered from this very tree, so a surface that bounds the solid has
+    # faces whose vertices lie on it to the file's rounding: GT_TOL of the diagonal
+    # (at 0.1%, faces of a fillet running tangent to a plane counted for the plane,
+    # 153), and whose area is not nil (162's tessellated sphere touches the planes of a
+    # cube it was cut by in zero-area slivers).
+    patches = surface_faces(truth, mesh, tol=GT_TOL * diag)
+    area = np.asarray(mesh.area_faces)
+    bounding = [s for s, p in zip(truth, patches) if len(p) and area[p].sum() > GT_MIN_AREA * area.sum()]
     missing = unmatched(bounding, problem.surfaces, diag)
     return {
         "gt_surfaces": len(truth),
@@ -172,6 +180,8 @@ def main(argv=None) -> int:
     parser.add_argument("--mc", type=int, default=1_000_000, help="Monte Carlo points of the describability check")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--noise-models", nargs="*", default=NOISE_MODELS)
+    parser.add_argument("--levels", nargs="*", type=float, default=[0.01, 0.02],
+                        help="vertex noise levels of the noise rows (none: only the subdivided rows)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks/results/frontend.json"))
     parser.add_argument("--resume", action="store_true", help="keep the models already in --out")
     args = parser.parse_args(argv)
@@ -207,7 +217,7 @@ def main(argv=None) -> int:
         if model in results["remesh"]:
             continue
         mesh = read_mesh(data / model / "csg_high_res.off")
-        for level in (0.01, 0.02):
+        for level in args.levels:
             noisy_mesh = noisy(mesh, level, args.seed)
             opts = replace(options, tolerances=Tolerances(noise=level))
             result = build_problem(noisy_mesh, seed=args.seed, options=opts)

@@ -169,3 +169,45 @@ def test_model_145_ground_truth_surfaces_are_detected():
     assert carrying > 20
     # 60-gon prisms become cylinders, not facet planes.
     assert kinds(det)["cylinder"] >= 10 and kinds(det)["plane"] < 30
+
+
+def test_unlabelled_patches_are_fitted_as_planes_and_cylinders():
+    # Nothing labelled (as if RANSAC had seen none of it): the residual pass alone
+    # recovers the capped cylinder's three surfaces from the faces, exactly.
+    from csgsynth.geometry.detect import residual_surfaces
+
+    mesh, matrix = moved(capped_cylinder(radius=1.5, height=4.0, segments=96), seed=3)
+    diag = float(np.linalg.norm(mesh.extents))
+    surfaces, labels, added = residual_surfaces(mesh, [], -np.ones(len(mesh.faces), int), diag, Tolerances())
+    assert added == 3 and Counter(s.kind for s in surfaces) == {"cylinder": 1, "plane": 2}
+    assert np.all(labels >= 0)
+    truth = Cylinder((0, 0, 0), (0, 0, 1), 1.5).transformed(matrix)
+    cyl = next(s for s in surfaces if isinstance(s, Cylinder))
+    assert same_surface(cyl, truth, diag=diag, angle=0.01, offset=1e-6, radius=1e-6)
+    centre = matrix[:3, 3]
+    for plane in (s for s in surfaces if s.kind == "plane"):
+        assert plane.f(centre[None])[0] == pytest.approx(-2.0, abs=1e-9)  # outward, 2 from the centre
+    # A known surface is reused, not added twice; faces no plane or cylinder fits stay free.
+    again, labels2, added2 = residual_surfaces(mesh, surfaces, -np.ones(len(mesh.faces), int), diag, Tolerances())
+    assert added2 == 0 and len(again) == 3 and np.array_equal(labels2, labels)
+    sphere = ball(radius=2.0, segments=64)
+    _, free, none = residual_surfaces(sphere, [], -np.ones(len(sphere.faces), int), 4 * 3 ** 0.5, Tolerances())
+    assert none == 0 and np.all(free < 0)
+
+
+@pytest.mark.benchmark_data
+@pytest.mark.skipif(not (DATA / "162").is_dir(), reason="benchmark data not found")
+def test_small_visible_surfaces_of_162_and_160_are_detected():
+    # 162: the base of a pin left visible as a thin ring by a sphere (0.05% of the area);
+    # 160: two cross holes of radius 0.17. RANSAC's support misses them; the residual pass does not.
+    from csgsynth.csg.surfaces import Plane
+    from csgsynth.geometry.io import load_model
+
+    cases = {"162": Plane((0.0, 0.0, -1.0), -3.519412),
+             "160": Cylinder((0.99138, 0.0, 0.603449), (0.0, 1.0, 0.0), 0.172414)}
+    for model, truth in cases.items():
+        mesh = load_model(DATA / model / "csg_high_res.off").mesh
+        det = detect_surfaces(mesh, seed=0)
+        diag = float(np.linalg.norm(mesh.extents))
+        assert det.stats["residual_surfaces"] >= 1
+        assert any(same_surface(truth, s, diag=diag, angle=1.0, offset=0.002, radius=0.01) for s in det.surfaces), model

@@ -127,9 +127,10 @@ def test_solid_leaves_gather_planes_without_changing_the_solid():
     from csgsynth.geometry.io import load_mesh
 
     mesh = load_mesh(folder / "csg_high_res.off")
-    # The CEGIS path alone, so that both runs keep the tree of the same path.
-    solid = synthesize(mesh, seed=0, timeout=60, volume_samples=0, greedy_path=False)
-    planes = synthesize(mesh, seed=0, timeout=60, volume_samples=0, solid_leaves=False, greedy_path=False)
+    # The CEGIS path alone, so that both runs keep the tree of the same path, and no
+    # term merging (which may change the solid away from the CITs).
+    solid = synthesize(mesh, seed=0, timeout=60, volume_samples=0, greedy_path=False, merge=False)
+    planes = synthesize(mesh, seed=0, timeout=60, volume_samples=0, solid_leaves=False, greedy_path=False, merge=False)
     problem = solid.problem
     assert np.array_equal(inside(solid.tree, problem.points), problem.labels)
     assert solid.metrics["nodes_before_contract"] == planes.metrics["nodes"]

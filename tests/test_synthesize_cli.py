@@ -117,3 +117,18 @@ def test_no_greedy_path_reaches_synthesize(tmp_path):
         assert (data["metrics"]["greedy_nodes"] is not None) is expected
         assert (data["metrics"]["complement_nodes"] is not None) is complement
         assert np.array_equal(inside(read_tree(out), problem.points), problem.labels)
+
+
+def test_no_merge_reaches_synthesize(tmp_path):
+    truth = Leaf(Box.from_bounds((0, 0, 0), (2, 1, 1))) - Leaf(Box.from_bounds((0.5, 0.2, 0.5), (1.5, 0.8, 2)))
+    problem = problem_from_tree(truth, n=3000, seed=1)
+    source = tmp_path / "problem.json"
+    problem.save(source)
+    for flag, merge in (([], True), (["--no-merge"], False)):
+        out, report = tmp_path / f"{flag}.json", tmp_path / f"{flag}.report.json"
+        assert main(["synthesize", str(source), "-o", str(out), "--report", str(report), *flag]) == 0
+        data = json.loads(report.read_text())
+        assert data["info"]["options"]["merge"] is merge
+        assert bool(data["info"]["merge"]) is merge  # the merge record exists only when it ran
+        assert data["metrics"]["nodes"] <= data["metrics"]["nodes_before_merge"]
+        assert np.array_equal(inside(read_tree(out), problem.points), problem.labels)

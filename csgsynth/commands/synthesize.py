@@ -56,6 +56,9 @@ def register(subparsers) -> None:
                              "are tried too, and the smallest tree kept)")
     parser.add_argument("--no-complement-path", action="store_true",
                         help="cover the positives only (no box minus a greedy or CEGIS cover of the negatives)")
+    parser.add_argument("--no-merge", action="store_true",
+                        help="keep the chosen tree's union terms as they are (default: groups of two or three "
+                             "adjacent terms are merged into smaller single terms where CEGIS finds one)")
     parser.add_argument("--bsh", default=None, metavar="PATH",
                         help="also write the BSH (boundary-sampled halfspaces) of the tree here (.json)")
     parser.add_argument("--bsh-resolution", type=int, default=64,
@@ -112,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
                         attempt_conflicts=args.attempt_conflicts or None,
                         size_conflicts=(args.attempt_conflicts // 2) or None, solid_leaves=not args.plane_leaves,
                         volume_samples=args.volume_samples, greedy_path=not args.no_greedy_path,
-                        complement_path=not args.no_complement_path,
+                        complement_path=not args.no_complement_path, merge=not args.no_merge,
                         progress=progress)
     generation = None
     if bsh_target is not None:

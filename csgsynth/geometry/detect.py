@@ -23,10 +23,18 @@ from ..errors import InputError
 from .ransac import Candidate, SampleGraph, ransac
 from .ransac_fit import refit, to_surface
 from .sampling import SurfaceSamples, bbox_diagonal, facet_allowance, fitted_normals, sample_surface
+from .auxiliary import surface_faces
 from .selection import group_similar, select
 from .tolerances import KINDS, Tolerances
 
 DEFAULT_RUNS = 3
+# The residual pass's fits must pass through a clean patch's vertices to this fraction
+# of the diagonal (a tessellation puts them on the true surface; files round them).
+_RESIDUAL_TOL = 2e-4
+# ... and carry at least this share of the mesh area: single facets of tessellated
+# round surfaces the selection left out carry about 1e-5 each (150), zero-area
+# slivers nothing; the surfaces it is for, 0.05% (162's ring) to 0.08% (160's holes).
+_RESIDUAL_MIN_AREA = 1e-4
 # Under noise, facets whose size (sqrt(2 * area)) exceeds this many noise levels keep their normal.
 _RELIABLE_FACET = 8.0
 
@@ -134,6 +142,9 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
 
     tick = time.perf_counter()
     surfaces, labels = _finish(mesh, [merged[i] for i in selection.chosen], selection.labels, diag, tolerances)
+    residual = 0
+    if tolerances.noise == 0:
+        surfaces, labels, residual = residual_surfaces(mesh, surfaces, labels, diag, tolerances)
     timings["refit"] = time.perf_counter() - tick
     timings["total"] = time.perf_counter() - start
 
@@ -145,6 +156,7 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
         "candidates": len(pool),
         "merged_candidates": len(merged),
         "surfaces": len(surfaces),
+        "residual_surfaces": residual,
         "per_kind": {k: v for k, v in sorted(Counter(s.kind for s in surfaces).items())},
         "unassigned_area": float(area[labels < 0].sum() / area.sum()),
         "energy": selection.energy,
@@ -195,4 +207,125 @@ def _finish(mesh, chosen: list[Candidate], labels: np.ndarray, diag: float, tole
     return out, out_labels
 
 
-__all__ = ["Detection", "detect_surfaces", "DEFAULT_RUNS"]
+def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerances: Tolerances):
+    """Planes and cylinders fitted to the connected patches of faces no selected
+    primitive explains, on clean meshes.
+
+    RANSAC needs ``min_points`` samples on a surface and the selection a label cost's
+    worth of facets, so a surface showing only a sliver of area (a pin's base ring
+    left visible by a sphere's tessellation, 162; a small cross hole, 160) ends up
+    unlabeled. Facets of a known round surface (vertices on it, normals following it)
+    are labelled with it first, and a patch that bends smoothly into a round surface
+    all round its rim is taken for facets of it and left. A clean tessellation puts a patch's vertices on its surface, so
+    each patch of unlabeled faces (connected across edges no sharper than
+    ``facet_angle``) is fitted directly: a plane when its face
+    normals agree within the plane angle, else a cylinder when they are all
+    perpendicular to one axis. A fit is kept when every vertex of the patch lies
+    within ``_RESIDUAL_TOL`` of the diagonal; its faces are labelled with it (an
+    existing near-identical surface is reused).
+
+    Returns
+    -------
+    surfaces : list of Surface
+    labels : (F,) int
+    added : int
+        Surfaces added.
+    """
+    import trimesh.graph
+
+    labels = np.asarray(labels, dtype=np.int64).copy()
+    surfaces = list(surfaces)
+    loose = np.flatnonzero(labels < 0)
+    if not len(loose):
+        return surfaces, labels, 0
+    adjacency = np.asarray(mesh.face_adjacency)
+    free = labels < 0
+    # Patches meet at sharp edges (a cap and its cylinder): join across smooth ones only.
+    smooth = np.asarray(mesh.face_adjacency_angles) <= math.radians(tolerances.facet_angle)
+    edges = adjacency[free[adjacency].all(axis=1) & smooth]
+    components = trimesh.graph.connected_components(edges, nodes=loose, min_len=1)
+    components = sorted((np.sort(np.asarray(c, dtype=int)) for c in components), key=lambda c: int(c[0]))
+    tri = np.asarray(mesh.triangles, dtype=float)
+    face_normals = np.asarray(mesh.face_normals, dtype=float)
+    area = np.asarray(mesh.area_faces, dtype=float)
+    tight = _RESIDUAL_TOL * diag
+    # Facets of a tessellated round surface the selection left out are that surface's,
+    # not planes of their own: a facet whose vertices lie on a known round surface and
+    # whose normal follows it is labelled with it.
+    rounds = [i for i, s in enumerate(surfaces) if not isinstance(s, Plane)]
+    on_round = np.full(len(labels), -1, dtype=np.int64)
+    if rounds:
+        angle = math.radians(tolerances.round_angle + tolerances.facet_angle)
+        for i, patch in zip(rounds, surface_faces([surfaces[i] for i in rounds], mesh, tol=tight, angle=angle)):
+            patch = patch[(labels[patch] < 0) & (on_round[patch] < 0)]
+            on_round[patch] = i
+    labels[on_round >= 0] = on_round[on_round >= 0]
+    added = 0
+    least = _RESIDUAL_MIN_AREA * float(area.sum())
+    angles = np.asarray(mesh.face_adjacency_angles)
+    is_round = np.array([not isinstance(x, Plane) for x in surfaces] + [False], dtype=bool)
+    for comp in components:
+        comp = comp[labels[comp] < 0]
+        if not len(comp) or area[comp].sum() < least:
+            continue
+        mine = np.zeros(len(labels), dtype=bool)
+        mine[comp] = True
+        rim = mine[adjacency].sum(axis=1) == 1
+        if rim.any():
+            outside = np.where(mine[adjacency[rim, 0]], adjacency[rim, 1], adjacency[rim, 0])
+            bends = angles[rim]
+            if np.all((bends > math.radians(0.5)) & (bends <= math.radians(tolerances.facet_angle)) & is_round[labels[outside]]):
+                continue  # facets of a round tessellation, bending smoothly into it all round
+        found = _patch_fit(tri[comp].reshape(-1, 3), face_normals[comp], area[comp], tight, tolerances)
+        if found is None:
+            continue
+        if isinstance(found, Plane):
+            outward = (area[comp, None] * face_normals[comp]).sum(axis=0)
+            if float(np.dot(outward, found.normal)) < 0:
+                found = found.flipped()
+        same = group_similar([*surfaces, found], diag=diag, tolerances=tolerances)
+        index = int(same[-1])
+        if index == len(surfaces):
+            surfaces.append(found)
+            added += 1
+        labels[comp] = index
+    return surfaces, labels, added
+
+
+def _patch_fit(points: np.ndarray, normals: np.ndarray, area: np.ndarray, tol: float, tolerances: Tolerances):
+    """A plane or a cylinder within ``tol`` of every point of a patch, or None."""
+    mean = (area[:, None] * normals).sum(axis=0)
+    if np.linalg.norm(mean) > 0:
+        n = mean / np.linalg.norm(mean)
+        if np.all(normals @ n >= math.cos(tolerances.angle("plane"))):
+            row = refit("plane", np.r_[n, float(points.mean(axis=0) @ n)], points, np.tile(n, (len(points), 1)))
+            surface = to_surface("plane", row)
+            if np.max(np.abs(surface.f(points))) <= tol:
+                return surface
+            return None
+    if len(normals) < 4:
+        return None
+    # Cylinder: the normals span a plane; the axis is their least direction.
+    _, sv, vt = np.linalg.svd(normals, full_matrices=False)
+    axis = vt[-1]
+    if np.max(np.abs(normals @ axis)) > math.sin(tolerances.angle("cylinder")) or sv[1] < 0.3 * sv[0]:
+        return None
+    e1 = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    uv = np.c_[points @ e1, points @ e2]
+    # Algebraic circle fit: u^2 + v^2 = a u + b v + c.
+    design = np.c_[uv, np.ones(len(uv))]
+    (a, b, c), *_ = np.linalg.lstsq(design, (uv ** 2).sum(axis=1), rcond=None)
+    radius2 = c + (a * a + b * b) / 4.0
+    if not radius2 > 0:
+        return None
+    centre = (a / 2.0) * e1 + (b / 2.0) * e2
+    row = refit("cylinder", np.r_[centre, axis, math.sqrt(radius2)], points, np.zeros_like(points))
+    surface = to_surface("cylinder", row)
+    if np.max(np.abs(surface.f(points))) <= tol:
+        return surface
+    return None
+
+
+__all__ = ["Detection", "detect_surfaces", "residual_surfaces", "DEFAULT_RUNS"]

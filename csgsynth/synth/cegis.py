@@ -77,6 +77,7 @@ def cegis(
     size_time: float | None = None,
     conflicts: int | None = None,
     size_conflicts: int | None = None,
+    min_leaves: int = 2,
 ) -> CegisResult:
     """Find a minimal program over literal columns that reproduces ``labels``.
 
@@ -143,7 +144,7 @@ def cegis(
     complements = complement_pairs(vals)
     rounds = 0
     lower = 2  # every smaller size is proven impossible (one leaf was checked exactly)
-    for leaves in range(2, max_leaves + 1):
+    for leaves in range(max(2, min_leaves), max_leaves + 1):
         template = Template(c, leaves, complements)
         session = engine.session(template, seed=seed)
         size_end = elapsed() + (np.inf if size_time is None or effort else size_time)

@@ -68,8 +68,14 @@ class Result:
         opt = self.info.get("optimization") or {}
         if opt.get("nodes"):
             lines.append(f"optimization pipeline ({opt['minimizer']}): " + " -> ".join(map(str, opt["nodes"])) + " nodes")
-        if m.get("nodes_before_contract", m["nodes"]) != m["nodes"]:
-            lines.append(f"planes into box / cylinder leaves: {m['nodes_before_contract']} -> {m['nodes']} nodes")
+        contracted = m.get("nodes_before_merge", m["nodes"])
+        if m.get("nodes_before_contract", contracted) != contracted:
+            lines.append(f"planes into box / cylinder leaves: {m['nodes_before_contract']} -> {contracted} nodes")
+        merge = self.info.get("merge") or {}
+        if merge:
+            lines.append(f"term merging: {contracted} -> {m['nodes']} nodes ({len(merge.get('merged', []))} merges, "
+                         f"{merge.get('tried', 0)} groups tried in {merge.get('seconds', 0):.1f} s"
+                         + (", stopped at the time limit" if merge.get("stopped") else "") + ")")
         if "rel_volume_error" in m:
             lines.append(f"rel. volume error {m['rel_volume_error']:.4%}  hausdorff {m.get('hausdorff_rel', float('nan')):.4%}")
         if self.fallback_segments:

@@ -48,6 +48,10 @@ GREEDY_PASS_SHARE = 0.4
 MAIN_SIDE_SHARE = 0.75
 # Rounds of the optimization pass on the contracted tree (each kept only if it shrinks).
 REPASS_ROUNDS = 2
+# Term merging on the kept tree: at most this many seconds (within ``timeout``), and
+# none when less than MERGE_MIN_TIME is left. 096 took 8 s for its two merges.
+MERGE_TIME = 10.0
+MERGE_MIN_TIME = 0.5
 
 
 def load_input(model, *, seed: int = 0, frontend_options=None, progress=None):
@@ -105,6 +109,7 @@ def synthesize(
     scheduler_min_segments: int = DASK_MIN_SEGMENTS,
     greedy_path: bool = True,
     complement_path: bool = True,
+    merge: bool = True,
 ) -> Result:
     """Synthesize a compact CSG tree for ``model``.
 
@@ -175,6 +180,12 @@ def synthesize(
         what the two gave. Machined parts with pockets and holes are often far
         smaller from outside (model 133: 91 nodes against 190 for CEGIS over the
         positives).
+    merge : bool
+        Then merge groups of two or three adjacent union terms of the kept tree into
+        single smaller terms (:func:`~csgsynth.synth.merge.merge_terms`; at most
+        :data:`MERGE_TIME` s, within ``timeout``): the union of part optima is not the
+        optimum of the whole (model 096: 23 -> 19 nodes). ``metrics["nodes_before_merge"]``
+        and ``info["merge"]`` say what it did.
 
     Returns
     -------
@@ -283,6 +294,22 @@ def synthesize(
     if path not in side_records:
         records = [dataclasses.replace(r, used=False) for r in records]  # no part tree is in it
     tree, counts, optimization = chosen.tree, chosen.counts, chosen.optimization
+    before_merge = node_count(tree)
+    merge_info: dict = {}
+    left = MERGE_TIME if timeout is None else min(MERGE_TIME, wall_start + timeout - time.time())
+    if merge and left > MERGE_MIN_TIME:
+        from .merge import merge_terms
+
+        clock = time.perf_counter()
+        report("merge", f"{before_merge} nodes; merging adjacent union terms (at most {left:.0f} s)")
+        merged, merge_report = merge_terms(tree, problem, deadline=time.time() + left, seed=seed)
+        if merge_report.after < before_merge:
+            if solid_leaves:
+                merged = _contracted(merged, problem)
+            report("merge", f"{before_merge} -> {node_count(merged)} nodes")
+            tree = merged
+        merge_info = {**merge_report.to_json(), "after": node_count(tree)}
+        timing["merge"] = time.perf_counter() - clock
     clock = time.perf_counter()
     cit_errors = int(np.sum(inside(tree, problem.points) != problem.labels))
     volume_errors, checked, mesh_errors = (0, 0, 0)
@@ -303,6 +330,7 @@ def synthesize(
         "nodes_before_simplify": counts[0],
         "nodes_before_optimize": counts[1],
         "nodes_before_contract": counts[2],
+        "nodes_before_merge": before_merge,
         "valid": cit_errors == 0 and volume_errors == 0,
         "cit_errors": cit_errors,
         "volume_samples": checked,
@@ -323,8 +351,9 @@ def synthesize(
                         "attempt_time": attempt_time, "size_time": size_time, "max_leaves": max_leaves,
                         "attempt_conflicts": attempt_conflicts, "size_conflicts": size_conflicts,
                         "minimizer": minimizer, "solid_leaves": solid_leaves, "scheduler": scheduler,
-                        "greedy_path": greedy_path, "complement_path": greedy_path and complement_path},
-            "optimization": optimization}
+                        "greedy_path": greedy_path, "complement_path": greedy_path and complement_path,
+                        "merge": merge},
+            "optimization": optimization, "merge": merge_info}
     return Result(tree, problem, metrics, info, tuple(records))
 
 

@@ -1,0 +1,87 @@
+"""Term merging: extended boxes, the don't-care context of a union, merges that keep every label."""
+
+import numpy as np
+import pytest
+
+from csgsynth.csg.evaluate import inside, node_count
+from csgsynth.csg.solids import Box
+from csgsynth.csg.surfaces import Plane
+from csgsynth.csg.tree import Difference, Intersection, Leaf, Union
+from csgsynth.synth.merge import box_extensions, context, merge_terms, unions_by_size
+from csgsynth.synth.testing import problem_from_tree
+
+
+def box(lo, hi):
+    return Leaf(Box.from_bounds(lo, hi))
+
+
+def test_box_extensions_reach_the_outermost_parallel_planes():
+    unit = Box.from_bounds((0, 0, 0), (1, 1, 1))
+    planes = [Plane((1, 0, 0), 4.0), Plane((-1, 0, 0), 2.0), Plane((0, 0, 1), 0.5), Plane((0.6, 0.8, 0), 3.0)]
+    out = box_extensions(unit, planes)
+    # x: the far face to x = 4, the near one to x = -2, both; z: the outermost z-plane
+    # (0.5) lies inside the box, so z is not extended; no plane is parallel to y.
+    got = sorted(tuple(np.round(b.bounds().ravel(), 9)) for b in out)
+    want = sorted([(0, 0, 0, 4, 1, 1), (-2, 0, 0, 1, 1, 1), (-2, 0, 0, 4, 1, 1)])
+    assert got == [tuple(float(v) for v in w) for w in want]
+    q = np.random.default_rng(0).uniform(-3, 5, (20_000, 3))
+    for b in out:  # each contains the box
+        assert np.all(inside(Leaf(b), q)[inside(Leaf(unit), q)])
+
+
+def test_two_halves_of_a_bar_become_one_box():
+    # A cross: the x bar written as two arms beside the y bar; the arms merge into one
+    # box reaching from the left arm's end to the right arm's.
+    left, right = box((-3, -0.5, -0.5), (-0.5, 0.5, 0.5)), box((0.5, -0.5, -0.5), (3, 0.5, 0.5))
+    ybar = box((-0.5, -3, -0.5), (0.5, 3, 0.5))
+    tree = Union(left, right, ybar)
+    problem = problem_from_tree(tree, n=20_000, seed=1)
+    merged, report = merge_terms(tree, problem)
+    assert np.array_equal(inside(merged, problem.points), problem.labels)
+    assert node_count(merged) == 3 < node_count(tree) == 5
+    assert report.merged == [[[1, 1], 1]] and report.after == 3
+    xbar = box((-3, -0.5, -0.5), (3, 0.5, 0.5))
+    fresh = np.random.default_rng(2).uniform(-3.5, 3.5, (50_000, 3))
+    assert np.array_equal(inside(merged, fresh), inside(xbar | ybar, fresh))
+
+
+def test_the_subtracted_union_of_a_complement_tree_is_merged_too():
+    block = box((-3, -3, -0.5), (3, 3, 0.5))
+    slot = Union(box((-4, -0.3, -1), (0, 0.3, 1)), box((0, -0.3, -1), (4, 0.3, 1)))
+    tree = Difference(block, slot)
+    problem = problem_from_tree(tree, n=20_000, seed=3)
+    union = unions_by_size(tree)[0]
+    target, care = context(tree, union, problem.points, problem.labels)
+    # The slot decides the value only inside the block, where it must be the negatives.
+    assert np.array_equal(care, inside(block, problem.points))
+    assert np.array_equal(target[care], ~problem.labels[care])
+    merged, _ = merge_terms(tree, problem)
+    assert np.array_equal(inside(merged, problem.points), problem.labels)
+    assert node_count(merged) == 3
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_merging_never_changes_a_label_or_grows_the_tree(seed):
+    rng = np.random.default_rng(seed)
+    grid = np.arange(0.0, 4.5, 1.0)
+    terms = []
+    for _ in range(4):
+        lo = rng.choice(grid[:-1], 3)
+        hi = lo + rng.integers(1, 3, 3)
+        terms.append(box(lo, hi))
+    tree = Intersection(box((0, 0, 0), (4, 4, 4)), Union(*terms))
+    problem = problem_from_tree(tree, n=8000, seed=seed)
+    merged, report = merge_terms(tree, problem)
+    assert np.array_equal(inside(merged, problem.points), problem.labels)
+    assert node_count(merged) <= node_count(tree)
+    assert report.after == node_count(merged) and report.before == node_count(tree)
+
+
+def test_a_past_deadline_returns_the_tree_untouched():
+    left, right = box((-3, -0.5, -0.5), (-0.5, 0.5, 0.5)), box((0.5, -0.5, -0.5), (3, 0.5, 0.5))
+    tree = Union(left, right, box((-0.5, -3, -0.5), (0.5, 3, 0.5)))
+    problem = problem_from_tree(tree, n=5000, seed=1)
+    import time
+
+    merged, report = merge_terms(tree, problem, deadline=time.time() - 1)
+    assert merged is tree and report.stopped == "deadline" and report.tried == 0
