@@ -4,7 +4,7 @@ For every model: surfaces per kind, auxiliary planes, solid candidates, CITs, po
 CITs, impure-CIT volume fraction, segments and seconds per stage; the describability
 check (Algorithm 1's tree against the mesh, Monte Carlo on ``--mc`` seeded points);
 for the 9 models with a ``csg.scad``, the ground-truth surfaces that bound the solid
-and are not matched by a problem surface; noise rows (vertex noise of 1% and 2% of the
+and are not matched by a problem surface (also with the detector's residual pass); noise rows (vertex noise of 1% and 2% of the
 diagonal) and a remeshed row (trimesh subdivision) for ``--noise-models``.
 
 Usage::
@@ -43,7 +43,7 @@ MODELS = (
 GT_MODELS = "144 145 153 157 158 159 160 161 162".split()
 NOISE_MODELS = "011 096 145 160".split()
 ROUND_KINDS = ("sphere", "cylinder", "cone", "torus")
-GT_TOL = 2e-4
+GT_TOL = 1e-3
 GT_MIN_AREA = 1e-6
 
 
@@ -126,11 +126,10 @@ def ground_truth(model_dir: Path, mesh, problem) -> dict:
 
     diag = diagonal(mesh)
     truth = list(dict.fromkeys(surfaces(read_scad(model_dir / "csg.scad"))))
-    # The mesh is rendered from this very tree, so a surface that bounds the solid has
-    # faces whose vertices lie on it to the file's rounding: GT_TOL of the diagonal
-    # (at 0.1%, faces of a fillet running tangent to a plane counted for the plane,
-    # 153), and whose area is not nil (162's tessellated sphere touches the planes of a
-    # cube it was cut by in zero-area slivers).
+    # A surface bounds the solid where mesh faces lie on it (vertices within GT_TOL of
+    # the diagonal, normals within 26 degrees) and their area is not nil (162's
+    # tessellated sphere touches the planes of the cube it was cut by in zero-area
+    # slivers).
     patches = surface_faces(truth, mesh, tol=GT_TOL * diag)
     area = np.asarray(mesh.area_faces)
     bounding = [s for s, p in zip(truth, patches) if len(p) and area[p].sum() > GT_MIN_AREA * area.sum()]
@@ -206,6 +205,11 @@ def main(argv=None) -> int:
         entry = row(mesh, result, args.mc, args.seed)
         if (data / model / "csg.scad").exists():
             entry.update(ground_truth(data / model, mesh, result.problem))
+            # Again with the detector's residual pass (off by default), which fits the
+            # small face patches its selection left unlabelled.
+            with_residual = build_problem(mesh, seed=args.seed, options=replace(options, residual_surfaces=True))
+            entry["gt_residual"] = ground_truth(data / model, mesh, with_residual.problem)
+            entry["gt_residual"]["residual_surfaces"] = with_residual.stats["residual_surfaces"]
         results["models"][model] = entry
         save(out, results)
         print(format_row(model, entry), flush=True)
@@ -287,6 +291,12 @@ def summary(results: dict) -> str:
         for k, missing in gt.items():
             for s in missing:
                 lines.append(f"  GT {k} unmatched {s}")
+        for k, v in models.items():
+            if "gt_residual" in v:
+                r = v["gt_residual"]
+                lines.append(f"  GT {k} with residual surfaces ({r['residual_surfaces']} added): "
+                             f"{len(r['gt_unmatched'])} of {r['gt_bounding']} unmatched"
+                             + "".join(f"\n    {s}" for s in r["gt_unmatched"]))
     return "\n".join(lines)
 
 

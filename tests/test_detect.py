@@ -207,7 +207,8 @@ def test_small_visible_surfaces_of_162_and_160_are_detected():
              "160": Cylinder((0.99138, 0.0, 0.603449), (0.0, 1.0, 0.0), 0.172414)}
     for model, truth in cases.items():
         mesh = load_model(DATA / model / "csg_high_res.off").mesh
-        det = detect_surfaces(mesh, seed=0)
+        assert detect_surfaces(mesh, seed=0).stats["residual_surfaces"] == 0  # off by default
+        det = detect_surfaces(mesh, seed=0, residual=True)
         diag = float(np.linalg.norm(mesh.extents))
         assert det.stats["residual_surfaces"] >= 1
         assert any(same_surface(truth, s, diag=diag, angle=1.0, offset=0.002, radius=0.01) for s in det.surfaces), model

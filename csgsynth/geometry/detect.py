@@ -66,7 +66,7 @@ class Detection:
 
 
 def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = Tolerances(),
-                    runs: int = DEFAULT_RUNS, kinds=KINDS) -> Detection:
+                    runs: int = DEFAULT_RUNS, kinds=KINDS, residual: bool = False) -> Detection:
     """Detect the planes, spheres, cylinders, cones and tori that make up ``mesh``.
 
     Parameters
@@ -81,6 +81,9 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
         ``tolerances.scales``).
     kinds : sequence of str
         Primitive kinds to look for (a subset of ``KINDS``).
+    residual : bool
+        On a clean mesh (``tolerances.noise == 0``), also fit the face patches the
+        selection left unlabelled (:func:`residual_surfaces`); they come last.
 
     Returns
     -------
@@ -142,9 +145,9 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
 
     tick = time.perf_counter()
     surfaces, labels = _finish(mesh, [merged[i] for i in selection.chosen], selection.labels, diag, tolerances)
-    residual = 0
-    if tolerances.noise == 0:
-        surfaces, labels, residual = residual_surfaces(mesh, surfaces, labels, diag, tolerances)
+    added = 0
+    if residual and tolerances.noise == 0:
+        surfaces, labels, added = residual_surfaces(mesh, surfaces, labels, diag, tolerances)
     timings["refit"] = time.perf_counter() - tick
     timings["total"] = time.perf_counter() - start
 
@@ -156,7 +159,7 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
         "candidates": len(pool),
         "merged_candidates": len(merged),
         "surfaces": len(surfaces),
-        "residual_surfaces": residual,
+        "residual_surfaces": added,
         "per_kind": {k: v for k, v in sorted(Counter(s.kind for s in surfaces).items())},
         "unassigned_area": float(area[labels < 0].sum() / area.sum()),
         "energy": selection.energy,
@@ -263,7 +266,6 @@ def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerance
     added = 0
     least = _RESIDUAL_MIN_AREA * float(area.sum())
     angles = np.asarray(mesh.face_adjacency_angles)
-    is_round = np.array([not isinstance(x, Plane) for x in surfaces] + [False], dtype=bool)
     for comp in components:
         comp = comp[labels[comp] < 0]
         if not len(comp) or area[comp].sum() < least:
@@ -274,7 +276,8 @@ def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerance
         if rim.any():
             outside = np.where(mine[adjacency[rim, 0]], adjacency[rim, 1], adjacency[rim, 0])
             bends = angles[rim]
-            if np.all((bends > math.radians(0.5)) & (bends <= math.radians(tolerances.facet_angle)) & is_round[labels[outside]]):
+            is_round = np.array([k >= 0 and not isinstance(surfaces[k], Plane) for k in labels[outside]], dtype=bool)
+            if np.all((bends > math.radians(0.5)) & (bends <= math.radians(tolerances.facet_angle)) & is_round):
                 continue  # facets of a round tessellation, bending smoothly into it all round
         found = _patch_fit(tri[comp].reshape(-1, 3), face_normals[comp], area[comp], tight, tolerances)
         if found is None:

@@ -92,6 +92,12 @@ class FrontendOptions:
         Detection tolerances (``geometry.tolerances``); default ``Tolerances()``.
     detect_runs : int, optional
         RANSAC runs of the detector; default the detector's.
+    residual_surfaces : bool
+        Also fit planes and cylinders to the small face patches the detector's
+        selection leaves unlabelled (:func:`.detect.residual_surfaces`; clean meshes).
+        Off by default: they are visible surfaces (160's cross holes, 162's pin ring),
+        but at the default sampling they make no CIT purer, and as literals and cuts
+        they cost synthesis (067: 17 -> 25 nodes, 068: 330 -> 365, 039: 157 -> 163).
     """
 
     margin: float = 0.02
@@ -110,6 +116,7 @@ class FrontendOptions:
     impurity_threshold: float = 0.01
     tolerances: object | None = None
     detect_runs: int | None = None
+    residual_surfaces: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,7 +180,8 @@ def _run_detector(mesh, seed: int, options: FrontendOptions):
     from .tolerances import Tolerances
 
     kwargs = {} if options.detect_runs is None else {"runs": options.detect_runs}
-    return detect_surfaces(mesh, seed=seed, tolerances=options.tolerances or Tolerances(), **kwargs)
+    return detect_surfaces(mesh, seed=seed, tolerances=options.tolerances or Tolerances(),
+                           residual=options.residual_surfaces, **kwargs)
 
 
 def build_problem(
@@ -307,6 +315,7 @@ def build_problem(
         "faces": int(len(mesh.faces)),
         "surfaces": {k: int(kinds[k]) for k in sorted(kinds)},
         "detected_surfaces": len(detected),
+        "residual_surfaces": int(getattr(detection, "stats", {}).get("residual_surfaces", 0)),
         "auxiliary_planes": len(aux),
         "solids": {k: int(v) for k, v in sorted(Counter(s.kind for s in solids).items())},
         "samples": int(len(samples.points)),
