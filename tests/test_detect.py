@@ -212,3 +212,14 @@ def test_small_visible_surfaces_of_162_and_160_are_detected():
         diag = float(np.linalg.norm(mesh.extents))
         assert det.stats["residual_surfaces"] >= 1
         assert any(same_surface(truth, s, diag=diag, angle=1.0, offset=0.002, radius=0.01) for s in det.surfaces), model
+
+
+def test_a_past_deadline_stops_detection_after_the_first_run():
+    import time
+
+    mesh, _ = moved(box((2.0, 3.0, 4.0)), seed=1)
+    full = detect_surfaces(mesh, seed=0, tolerances=TOL)
+    cut = detect_surfaces(mesh, seed=0, tolerances=TOL, deadline=time.time() - 1)
+    assert full.stats["runs"] == 3 and cut.stats["runs"] == 1
+    assert len(cut.stats["candidates_per_run"]) == 1
+    assert kinds(cut) == {"plane": 6}  # one run finds a box's planes

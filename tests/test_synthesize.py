@@ -156,3 +156,17 @@ def test_greedy_path_keeps_the_smaller_tree_and_leaves_the_cegis_path_alone():
     assert m["path"] == min(paths, key=paths.get)  # the first of the smallest, in this order
     assert np.array_equal(inside(both.tree, problem.points), problem.labels)
     assert "greedy" in both.summary() and "greedy s" not in both.summary()
+
+
+@pytest.mark.benchmark_data
+def test_a_five_second_timeout_on_the_largest_model_gives_a_valid_tree_and_says_so():
+    folder = DATA / "139"
+    if not folder.is_dir():
+        pytest.skip("benchmark data not available")
+    result = synthesize(folder / "csg_high_res.off", seed=0, timeout=5, volume_samples=100_000)
+    assert result.metrics["valid"] and result.metrics["cit_errors"] == 0
+    assert result.info["frontend"]["ransac_runs"] == 1  # no second RANSAC run after 1.25 s
+    summary = result.summary()
+    assert "1 of 3 RANSAC runs" in summary
+    fell = [r for r in result.segments if r.status == "fallback"]
+    assert result.metrics["timed_out"] and fell and "Algorithm 1" in summary

@@ -66,7 +66,8 @@ class Detection:
 
 
 def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = Tolerances(),
-                    runs: int = DEFAULT_RUNS, kinds=KINDS, residual: bool = False) -> Detection:
+                    runs: int = DEFAULT_RUNS, kinds=KINDS, residual: bool = False,
+                    deadline: float | None = None) -> Detection:
     """Detect the planes, spheres, cylinders, cones and tori that make up ``mesh``.
 
     Parameters
@@ -84,6 +85,9 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
     residual : bool
         On a clean mesh (``tolerances.noise == 0``), also fit the face patches the
         selection left unlabelled (:func:`residual_surfaces`); they come last.
+    deadline : float, optional
+        ``time.time()`` after which no further RANSAC run starts (the first always
+        runs); ``stats["runs"]`` says how many ran. For ``synthesize``'s ``timeout``.
 
     Returns
     -------
@@ -131,6 +135,8 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
     pool: list[Candidate] = []
     per_run = []
     for r in range(runs):
+        if r and deadline is not None and time.time() >= deadline:
+            break
         found = ransac(samples.points, samples.normals, allowance[samples.faces], diag=diag, tolerances=tolerances, graph=graph,
                        seed=int(child[r + 1]), scale=tolerances.scales[r % len(tolerances.scales)],
                        run=r, kinds=kinds)
@@ -155,6 +161,7 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
     stats = {
         "samples": len(samples),
         "faces": int(len(mesh.faces)),
+        "runs": len(per_run),
         "candidates_per_run": per_run,
         "candidates": len(pool),
         "merged_candidates": len(merged),

@@ -175,13 +175,13 @@ def _as_detection(detection):
     return GivenSurfaces(surfaces)
 
 
-def _run_detector(mesh, seed: int, options: FrontendOptions):
+def _run_detector(mesh, seed: int, options: FrontendOptions, deadline: float | None = None):
     from .detect import detect_surfaces
     from .tolerances import Tolerances
 
     kwargs = {} if options.detect_runs is None else {"runs": options.detect_runs}
     return detect_surfaces(mesh, seed=seed, tolerances=options.tolerances or Tolerances(),
-                           residual=options.residual_surfaces, **kwargs)
+                           residual=options.residual_surfaces, deadline=deadline, **kwargs)
 
 
 def build_problem(
@@ -191,6 +191,7 @@ def build_problem(
     options: FrontendOptions = FrontendOptions(),
     detection=None,
     progress=None,
+    deadline: float | None = None,
 ) -> FrontendResult:
     """Run the front end on a closed mesh.
 
@@ -205,6 +206,10 @@ def build_problem(
         Surfaces to use instead of running the detector.
     progress : callable ``(stage: str, message: str) -> None``, optional
         Called when a stage starts (the CLI prints it on stderr).
+    deadline : float, optional
+        ``time.time()`` after which the detector starts no further RANSAC run
+        (``stats["ransac_runs"]``); not part of the problem, which stays a function of
+        the mesh, the seed and ``options`` whenever the deadline is not reached.
 
     Returns
     -------
@@ -231,7 +236,7 @@ def build_problem(
     detection = _as_detection(detection)
     if detection is None:
         report("detect", f"detecting surfaces on {len(mesh.faces)} faces")
-        detection = _run_detector(mesh, seed, options)
+        detection = _run_detector(mesh, seed, options, deadline)
     detected = tuple(detection.surfaces)
     face_labels = getattr(detection, "face_labels", None)
     patches = surface_faces(detected, mesh, tol=options.on_surface_tol * diag, face_labels=face_labels)
@@ -316,6 +321,7 @@ def build_problem(
         "surfaces": {k: int(kinds[k]) for k in sorted(kinds)},
         "detected_surfaces": len(detected),
         "residual_surfaces": int(getattr(detection, "stats", {}).get("residual_surfaces", 0)),
+        "ransac_runs": int(getattr(detection, "stats", {}).get("runs", 0)),
         "auxiliary_planes": len(aux),
         "solids": {k: int(v) for k, v in sorted(Counter(s.kind for s in solids).items())},
         "samples": int(len(samples.points)),

@@ -83,6 +83,11 @@ class Result:
             shown = ", ".join(f"{r.path} ({r.reason})" for r in fell[:10])
             lines.append(f"fallback (Algorithm 1) on {len(fell)} parts: {shown}"
                          + (f" and {len(fell) - 10} more (all in the report's segments)" if len(fell) > 10 else ""))
+        from ..geometry.detect import DEFAULT_RUNS
+
+        runs = (self.info.get("frontend") or {}).get("ransac_runs")
+        if runs and runs < DEFAULT_RUNS:
+            lines.append(f"detection stopped after {runs} of {DEFAULT_RUNS} RANSAC runs at its share of the time limit")
         lines.append("time  " + "  ".join(f"{k} {v:.2f}s" for k, v in timing.items()))
         return "\n".join(lines)
 

@@ -48,13 +48,16 @@ GREEDY_PASS_SHARE = 0.4
 MAIN_SIDE_SHARE = 0.75
 # Rounds of the optimization pass on the contracted tree (each kept only if it shrinks).
 REPASS_ROUNDS = 2
+# Share of ``timeout`` after which the detector starts no further RANSAC run (of its
+# three; 139 with --timeout 5 spent 12 s in the front end with all three).
+FRONTEND_SHARE = 0.25
 # Term merging on the kept tree: at most this many seconds (within ``timeout``), and
 # none when less than MERGE_MIN_TIME is left. 096 took 8 s for its two merges.
 MERGE_TIME = 10.0
 MERGE_MIN_TIME = 0.5
 
 
-def load_input(model, *, seed: int = 0, frontend_options=None, progress=None):
+def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, deadline: float | None = None):
     """``(problem, mesh or None, front-end timings, front-end stats)`` for any accepted model.
 
     Parameters
@@ -84,7 +87,8 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None):
         raise InputError(f"cannot synthesize from a {type(model).__name__}; pass a path, a trimesh or a Problem")
     from ..geometry.frontend import FrontendOptions, build_problem
 
-    front = build_problem(mesh, seed=seed, options=frontend_options or FrontendOptions(), progress=progress)
+    front = build_problem(mesh, seed=seed, options=frontend_options or FrontendOptions(), progress=progress,
+                          deadline=deadline)
     return front.problem, mesh, dict(front.timings), dict(front.stats)
 
 
@@ -119,7 +123,8 @@ def synthesize(
     seed : int
         Seeds the front end, the CEGIS sample choice and the validation samples.
     timeout : float, optional
-        Wall budget in seconds for the front end, synthesis, simplification and
+        Wall budget in seconds for the front end (no RANSAC run starts after
+        :data:`FRONTEND_SHARE` of it), synthesis, simplification and
         the optimization pass (which gets the last 40%, at most 60 s, and at least
         3 s); on expiry unfinished parts fall back to Algorithm 1 (the result
         says which) and the best valid tree is returned. Validation runs after it.
@@ -203,7 +208,10 @@ def synthesize(
     for name, value in (("attempt_conflicts", attempt_conflicts), ("size_conflicts", size_conflicts)):
         if value is not None and value < 1:
             raise InputError(f"{name} must be a positive number of conflicts, got {value}")
-    problem, mesh, timing, stats = load_input(model, seed=seed, frontend_options=frontend_options, progress=report)
+    # The detector starts no further RANSAC run after FRONTEND_SHARE of the timeout.
+    front_deadline = None if timeout is None else wall_start + FRONTEND_SHARE * timeout
+    problem, mesh, timing, stats = load_input(model, seed=seed, frontend_options=frontend_options, progress=report,
+                                              deadline=front_deadline)
     timing = {k: float(v) for k, v in timing.items() if k != "total"}
     # Keep 40% of the budget (at most 60 s) for simplification and the optimization pass:
     # on big models the pass gains more per second than CEGIS (model 068: 2617 -> 1355
