@@ -4,11 +4,11 @@ Divide and conquer proves each part's tree minimal for *that part*, but the unio
 part optima is not the optimum of the whole: two neighbouring parts may share one
 long beam, or a pair of blocks and the slot between them may be one block minus
 another (InverseCSG's model 096: ``(A ∪ B) − C`` where our parts needed five leaves).
-``merge_terms`` revisits the finished tree's top-level union: for every group of two
-or three adjacent terms it asks CEGIS for one term with fewer leaves than the group
-that covers what only the group covered and nothing it must not, and keeps the first
-that makes the whole tree smaller. The positives the other terms cover are don't-cares,
-so the new term may overlap them.
+``merge_terms`` revisits every union of the finished tree, largest first: for every
+connected group of two or three neighbouring terms (:func:`_adjacency`) it asks CEGIS
+for one term with fewer leaves than the group that covers what only the group covered
+and nothing it must not, and keeps the first that makes the whole tree smaller. What
+the other terms cover is a don't-care, so the new term may overlap it.
 
 The literals are the problem's (solids and halfspaces), the terms' own leaves, and
 every box among them *extended* to the outermost parallel plane of the problem along
@@ -17,10 +17,10 @@ leaf, as InverseCSG writes it (its cubes reaching ±18.1), but ends on the model
 own outer plane rather than far outside it, so the tree's solid stays where the
 mesh is.
 
-A tree of the complement form, the box minus a union, has the union's terms merged
-the same way against the swapped labels (inside the box); an intersection with the
-sampled box (the clip of an unbounded tree) has its union merged where the box is.
-Every accepted merge keeps every CIT's label (checked on all of them) and strictly
+What a union must be, and where, comes from the tree around it (:func:`context`): in
+the complement form, the box minus a union, the union must hold the negatives inside
+the box and no positive; under an intersection with the sampled box (the clip of an
+unbounded tree) it matters only inside the box. Every accepted merge keeps every CIT's label (checked on all of them) and strictly
 lowers :func:`~csgsynth.csg.evaluate.node_count`.
 """
 
