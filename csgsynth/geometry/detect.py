@@ -245,13 +245,14 @@ def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerance
 
     labels = np.asarray(labels, dtype=np.int64).copy()
     surfaces = list(surfaces)
-    loose = np.flatnonzero(labels < 0)
+    free = labels < 0
+    loose = np.flatnonzero(free)
     if not len(loose):
         return surfaces, labels, 0
     adjacency = np.asarray(mesh.face_adjacency)
-    free = labels < 0
+    angles = np.asarray(mesh.face_adjacency_angles)
     # Patches meet at sharp edges (a cap and its cylinder): join across smooth ones only.
-    smooth = np.asarray(mesh.face_adjacency_angles) <= math.radians(tolerances.facet_angle)
+    smooth = angles <= math.radians(tolerances.facet_angle)
     edges = adjacency[free[adjacency].all(axis=1) & smooth]
     components = trimesh.graph.connected_components(edges, nodes=loose, min_len=1)
     components = sorted((np.sort(np.asarray(c, dtype=int)) for c in components), key=lambda c: int(c[0]))
@@ -272,7 +273,6 @@ def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerance
     labels[on_round >= 0] = on_round[on_round >= 0]
     added = 0
     least = _RESIDUAL_MIN_AREA * float(area.sum())
-    angles = np.asarray(mesh.face_adjacency_angles)
     for comp in components:
         comp = comp[labels[comp] < 0]
         if not len(comp) or area[comp].sum() < least:

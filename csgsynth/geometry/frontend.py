@@ -316,12 +316,13 @@ def build_problem(
     }
     problem = Problem.from_cits(surfaces, solids, cits, samples.bbox, segments=segments, meta=meta)
     kinds = Counter(s.kind for s in detected)
+    detector_stats = getattr(detection, "stats", {})  # given surfaces have none
     stats = {
         "faces": int(len(mesh.faces)),
         "surfaces": {k: int(kinds[k]) for k in sorted(kinds)},
         "detected_surfaces": len(detected),
-        "residual_surfaces": int(getattr(detection, "stats", {}).get("residual_surfaces", 0)),
-        "ransac_runs": int(getattr(detection, "stats", {}).get("runs", 0)),
+        "residual_surfaces": int(detector_stats.get("residual_surfaces", 0)),
+        "ransac_runs": int(detector_stats.get("runs", 0)),
         "auxiliary_planes": len(aux),
         "solids": {k: int(v) for k, v in sorted(Counter(s.kind for s in solids).items())},
         "samples": int(len(samples.points)),
