@@ -7,7 +7,7 @@ from csgsynth.csg.evaluate import inside, node_count
 from csgsynth.csg.solids import Box
 from csgsynth.csg.surfaces import Plane
 from csgsynth.csg.tree import Difference, Intersection, Leaf, Union
-from csgsynth.synth.merge import box_extensions, context, merge_terms, unions_by_size
+from csgsynth.synth.merge import box_extensions, context, merge_terms, plane_boxes, unions_by_size
 from csgsynth.synth.testing import problem_from_tree
 
 
@@ -36,10 +36,10 @@ def test_two_halves_of_a_bar_become_one_box():
     ybar = box((-0.5, -3, -0.5), (0.5, 3, 0.5))
     tree = Union(left, right, ybar)
     problem = problem_from_tree(tree, n=20_000, seed=1)
-    merged, report = merge_terms(tree, problem)
+    merged, report = merge_terms(tree, problem, subtrees=False)  # the union pass alone
     assert np.array_equal(inside(merged, problem.points), problem.labels)
     assert node_count(merged) == 3 < node_count(tree) == 5
-    assert report.merged == [[[1, 1], 1]] and report.after == 3
+    assert report.merged == [[[1, 1], 1]] and report.subtrees == [] and report.after == 3
     xbar = box((-3, -0.5, -0.5), (3, 0.5, 0.5))
     fresh = np.random.default_rng(2).uniform(-3.5, 3.5, (50_000, 3))
     assert np.array_equal(inside(merged, fresh), inside(xbar | ybar, fresh))
@@ -55,9 +55,25 @@ def test_the_subtracted_union_of_a_complement_tree_is_merged_too():
     # The slot decides the value only inside the block, where it must be the negatives.
     assert np.array_equal(care, inside(block, problem.points))
     assert np.array_equal(target[care], ~problem.labels[care])
-    merged, _ = merge_terms(tree, problem)
+    merged, _ = merge_terms(tree, problem, subtrees=False)
     assert np.array_equal(inside(merged, problem.points), problem.labels)
     assert node_count(merged) == 3
+
+
+def test_nested_differences_are_resynthesized_as_one_subtree():
+    # block - left half of a slot - right half: no union for the union pass to merge;
+    # the subtree pass re-solves the whole difference with one leaf fewer: block - slot.
+    block = box((-3, -3, -0.5), (3, 3, 0.5))
+    tree = Difference(Difference(block, box((-4, -0.3, -1), (0, 0.3, 1))), box((0, -0.3, -1), (4, 0.3, 1)))
+    problem = problem_from_tree(tree, n=20_000, seed=4)
+    alone, report = merge_terms(tree, problem, subtrees=False)
+    assert node_count(alone) == 5 and report.merged == []
+    merged, report = merge_terms(tree, problem)
+    assert np.array_equal(inside(merged, problem.points), problem.labels)
+    assert node_count(merged) == 3 and report.subtrees == [[5, 3]]
+    fresh = np.random.default_rng(5).uniform(-3.5, 3.5, (50_000, 3))
+    slot = box((-4, -0.3, -1), (4, 0.3, 1))
+    assert np.array_equal(inside(merged, fresh), inside(Difference(block, slot), fresh))
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -71,10 +87,11 @@ def test_merging_never_changes_a_label_or_grows_the_tree(seed):
         terms.append(box(lo, hi))
     tree = Intersection(box((0, 0, 0), (4, 4, 4)), Union(*terms))
     problem = problem_from_tree(tree, n=8000, seed=seed)
-    merged, report = merge_terms(tree, problem)
-    assert np.array_equal(inside(merged, problem.points), problem.labels)
-    assert node_count(merged) <= node_count(tree)
-    assert report.after == node_count(merged) and report.before == node_count(tree)
+    for subtrees in (False, True):
+        merged, report = merge_terms(tree, problem, subtrees=subtrees)
+        assert np.array_equal(inside(merged, problem.points), problem.labels)
+        assert node_count(merged) <= node_count(tree)
+        assert report.after == node_count(merged) and report.before == node_count(tree)
 
 
 def test_a_past_deadline_returns_the_tree_untouched():
@@ -85,3 +102,21 @@ def test_a_past_deadline_returns_the_tree_untouched():
 
     merged, report = merge_terms(tree, problem, deadline=time.time() - 1)
     assert merged is tree and report.stopped == "deadline" and report.tried == 0
+
+
+def test_plane_boxes_find_the_block_two_boxes_make_and_stay_pure():
+    # An L of three boxes: the best pure box on the problem's planes is the 3 x 2 x 1
+    # bar the two lower boxes make, though no candidate solid has those six faces.
+    tree = Union(box((0, 0, 0), (1, 2, 1)), box((1, 0, 0), (3, 2, 1)), box((0, 2, 0), (1, 4, 1)))
+    problem = problem_from_tree(tree, n=20_000, seed=6)
+    must, forbid = problem.labels, ~problem.labels
+    boxes = plane_boxes(problem, must, forbid)
+    assert boxes
+    best = np.asarray(boxes[0].bounds())
+    assert np.allclose(best, [[0, 0, 0], [3, 2, 1]], atol=1e-9)
+    counts = np.asarray(problem.counts, float)
+    held = [counts[inside(Leaf(b), problem.points) & must].sum() for b in boxes]
+    assert held[0] == max(held) == counts[inside(box((0, 0, 0), (3, 2, 1)), problem.points) & must].sum()
+    for b in boxes:  # each holds only positives or only negatives
+        v = inside(Leaf(b), problem.points)
+        assert not (v & must).any() or not (v & forbid).any()

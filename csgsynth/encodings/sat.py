@@ -59,11 +59,21 @@ def structure_cnf(template: Template, pool: IDPool | None = None) -> tuple[CNF, 
         ids = list(template.arguments(i))
         clauses.extend(_exactly_one([arg(i, "a", j) for j in ids], pool))
         clauses.extend(_exactly_one([arg(i, "b", j) for j in ids], pool))
-        # a < b: commutative arguments ordered, no identical siblings.
+        # a < b: commutative arguments ordered, no identical siblings. ("upto", i, j)
+        # holds when b is argument j or an earlier one (forced true only, which is
+        # all the clause a = j -> not upto(j) needs): linear in the arguments, where
+        # "a = j -> b is one of those after j" took a clause of that many literals
+        # for every j (4.4 of 11.5 s of subtree re-synthesis over 420 literals).
         clauses.append([-arg(i, "b", ids[0])])
         clauses.append([-arg(i, "a", ids[-1])])
+        before = None
         for j in ids:
-            clauses.append([-arg(i, "a", j)] + [arg(i, "b", k) for k in ids if k > j])
+            upto = pool.id(("upto", i, j))
+            clauses.append([-arg(i, "b", j), upto])
+            if before is not None:
+                clauses.append([-before, upto])
+            clauses.append([-arg(i, "a", j), -upto])
+            before = upto
     for j in range(n - 1):
         parents = range(j + 1, n)
         sid = template.step_id(j)

@@ -8,7 +8,10 @@ another (InverseCSG's model 096: ``(A ∪ B) − C`` where our parts needed five
 connected group of two or three neighbouring terms (:func:`_adjacency`) it asks CEGIS
 for one term with fewer leaves than the group that covers what only the group covered
 and nothing it must not, and keeps the first that makes the whole tree smaller. What
-the other terms cover is a don't-care, so the new term may overlap it.
+the other terms cover is a don't-care, so the new term may overlap it. Before the
+unions, :func:`resynthesize` re-solves every small inner node (a difference, an
+intersection, a union) as a whole with one leaf fewer, in :data:`SUBTREE_SHARE` of
+the time (model 150: a 9-node intersection became 7 nodes).
 
 The literals are the problem's (solids and halfspaces), the terms' own leaves, and
 every box among them *extended* to the outermost parallel plane of the problem along
@@ -32,10 +35,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..csg.evaluate import inside, node_count
+from ..csg.evaluate import inside, leaf_count, node_count
 from ..csg.solids import Box
 from ..csg.surfaces import Plane
-from ..csg.tree import EMPTY, EVERYTHING, Leaf, Node, Union, walk
+from ..csg.tree import EMPTY, EVERYTHING, Complement, Leaf, Node, Union, walk
 from ..encodings.template import distinct_columns, literals_from_problem, program_tree
 from ..problem import Problem
 from .cegis import cegis
@@ -48,22 +51,33 @@ GROUP_CONFLICTS = 4000
 TOUCH = 0.1
 # Wall-clock safety net per group attempt (seconds).
 GROUP_TIME = 5.0
+# Subtree re-synthesis: inner nodes of 2 to SUBTREE_LEAVES leaves, in at most
+# SUBTREE_SHARE of the time (the rest goes to the unions). Larger subtrees ran out of
+# budget in every attempt measured (148, 130: 10 to 16 leaves, 8000 conflicts).
+SUBTREE_LEAVES = 10
+SUBTREE_SHARE = 0.5
+# Subtrees of at most this many leaves also get plane_boxes proposals (on larger ones
+# they made CEGIS slower and gained nothing measured: 056 2.8 -> 13.2 s).
+PROPOSAL_LEAVES = 4
 PARALLEL_COS = 1.0 - 1e-9
 
 
 @dataclass
 class MergeReport:
-    """What :func:`merge_terms` did: groups tried, merges kept, nodes before / after."""
+    """What :func:`merge_terms` did: attempts, subtrees re-solved and merges kept (node counts
+    before / after each), the tree's nodes before / after."""
 
     tried: int = 0
     merged: list = field(default_factory=list)
+    subtrees: list = field(default_factory=list)
     before: int = 0
     after: int = 0
     seconds: float = 0.0
     stopped: str = ""
 
     def to_json(self) -> dict:
-        return {"tried": self.tried, "merged": self.merged, "before": self.before, "after": self.after,
+        return {"tried": self.tried, "merged": self.merged, "subtrees": self.subtrees,
+                "before": self.before, "after": self.after,
                 "seconds": round(self.seconds, 3), "stopped": self.stopped}
 
 
@@ -82,13 +96,7 @@ def box_extensions(box: Box, planes) -> list[Box]:
         At most nine boxes (per axis: the far face moved, the near one, both), each
         strictly larger than ``box`` and bounded by planes of ``planes``.
     """
-    rows = np.asarray(box.axes, float)
-    w = np.linalg.inv(rows.T)
-    centre = np.asarray(box.center, float)
-    norms = np.linalg.norm(w, axis=1)
-    frame = w / norms[:, None]
-    lows = (w @ centre - 1.0) / norms
-    highs = (w @ centre + 1.0) / norms
+    frame, lows, highs = _frame(box)
     normals = np.array([p.normal for p in planes], float).reshape(-1, 3)
     offsets = np.array([p.offset for p in planes], float)
     out = []
@@ -104,10 +112,96 @@ def box_extensions(box: Box, planes) -> list[Box]:
                 continue
             new_lows, new_highs = lows.copy(), highs.copy()
             new_lows[i], new_highs[i] = lo, hi
-            half = (new_highs - new_lows) / 2.0
-            new_centre = np.linalg.solve(frame, (new_lows + new_highs) / 2.0)
-            axes = np.linalg.inv(frame / half[:, None]).T
-            out.append(Box(tuple(new_centre), tuple(map(tuple, axes))))
+            out.append(_framed_box(frame, new_lows, new_highs))
+    return list(dict.fromkeys(out))
+
+
+def _frame(box: Box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(frame, lows, highs)``: the unit face normals of ``box`` (rows) and its extent
+    along each, ``lows[i] <= frame[i] . x <= highs[i]``."""
+    w = np.linalg.inv(np.asarray(box.axes, float).T)
+    norms = np.linalg.norm(w, axis=1)
+    centre = w @ np.asarray(box.center, float)
+    return w / norms[:, None], (centre - 1.0) / norms, (centre + 1.0) / norms
+
+
+def _framed_box(frame: np.ndarray, lows, highs) -> Box:
+    """The box ``lows <= frame @ x <= highs``."""
+    lows, highs = np.asarray(lows, float), np.asarray(highs, float)
+    half = (highs - lows) / 2.0
+    centre = np.linalg.solve(frame, (lows + highs) / 2.0)
+    return Box(tuple(centre), tuple(map(tuple, np.linalg.inv(frame / half[:, None]).T)))
+
+
+def plane_boxes(problem: Problem, must: np.ndarray, forbid: np.ndarray, *, limit: int = 8,
+                positions: int = 10) -> list[Box]:
+    """Boxes bounded by the problem's planes that hold the most of ``must`` and none of
+    ``forbid``, and the most of ``forbid`` and none of ``must``: at most ``limit`` of each
+    per frame.
+
+    In every frame of the problem's box candidates, each face of such a box lies on a
+    problem plane parallel to it: per axis, the planes across the extent of the points
+    concerned and the nearest one beyond it on either side (at most ``positions``,
+    evenly chosen, the outer ones kept), every pair of them as the two faces, all axes
+    combined (the volumes counted by matrix products). The front end's box candidates
+    take three pairs of planes around one face patch each; these are the blocks a
+    union term or a subtracted part of a smaller tree would be, whatever planes they
+    span (models 127, 147 and 155: a box cut by a plane is one such box; 142: a
+    7-node subtree became 5 nodes with one).
+    """
+    rows = np.flatnonzero(must | forbid)
+    planes = [s for s in problem.surfaces if isinstance(s, Plane)]
+    if not planes or not must.any() or not forbid.any():
+        return []
+    points = np.asarray(problem.points, float)[rows]
+    counts = np.asarray(problem.counts, float)[rows]
+    want, avoid = must[rows], forbid[rows]
+    normals = np.array([p.normal for p in planes], float)
+    offsets = np.array([p.offset for p in planes], float)
+    frames = {}
+    for solid in problem.solids:
+        if isinstance(solid, Box):
+            frame = _frame(solid)[0]
+            frames.setdefault(tuple(np.round(np.abs(frame), 6).ravel()), frame)
+    out: list[Box] = []
+    for frame in frames.values():
+        pairs, slabs = [], []
+        for i in range(3):
+            dots = normals @ frame[i]
+            parallel = np.abs(dots) >= PARALLEL_COS
+            along = np.unique(np.round(offsets[parallel] / dots[parallel], 9))
+            coord = points @ frame[i]
+            lo, hi = coord.min(), coord.max()
+            chosen = list(along[(along >= lo) & (along <= hi)])
+            below, above = along[along < lo], along[along > hi]
+            chosen = ([below.max()] if len(below) else []) + chosen + ([above.min()] if len(above) else [])
+            if len(chosen) > positions:
+                chosen = [chosen[k] for k in np.unique(np.round(np.linspace(0, len(chosen) - 1, positions)).astype(int))]
+            axis_pairs = [(a, b) for k, a in enumerate(chosen) for b in chosen[k + 1:]]
+            if not axis_pairs:
+                break
+            pairs.append(axis_pairs)
+            slabs.append(np.array([(coord >= a) & (coord <= b) for a, b in axis_pairs], np.float32))
+        if len(slabs) < 3:
+            continue
+        nx, ny, nz = (len(p) for p in pairs)
+        for keep, other in ((want, avoid), (avoid, want)):
+            held = np.empty((nx, ny, nz), np.float32)
+            for i in range(nx):
+                xy = slabs[0][i] * slabs[1]  # (ny, points)
+                held[i] = (xy * (counts * keep).astype(np.float32)) @ slabs[2].T
+                held[i][(xy * other.astype(np.float32)) @ slabs[2].T > 0] = 0.0
+            seen: set = set()
+            for flat in np.argsort(held, axis=None, kind="stable")[::-1]:
+                if held.flat[flat] <= 0 or len(seen) >= limit:
+                    break
+                i, j, k = np.unravel_index(int(flat), held.shape)
+                pattern = (slabs[0][i] * slabs[1][j] * slabs[2][k]).astype(bool).tobytes()
+                if pattern in seen:
+                    continue  # the same block on the points that matter
+                seen.add(pattern)
+                (x0, x1), (y0, y1), (z0, z1) = pairs[0][i], pairs[1][j], pairs[2][k]
+                out.append(_framed_box(frame, (x0, y0, z0), (x1, y1, z1)))
     return list(dict.fromkeys(out))
 
 
@@ -150,7 +244,7 @@ def context(tree: Node, node: Node, points: np.ndarray, labels: np.ndarray) -> t
 
 
 def merge_terms(tree: Node, problem: Problem, *, deadline: float | None = None, seed: int = 0,
-                conflicts: int = GROUP_CONFLICTS, groups=(2, 3)) -> tuple[Node, MergeReport]:
+                conflicts: int = GROUP_CONFLICTS, groups=(2, 3), subtrees: bool = True) -> tuple[Node, MergeReport]:
     """``tree`` with groups of adjacent union terms replaced by smaller single terms.
 
     Parameters
@@ -166,6 +260,9 @@ def merge_terms(tree: Node, problem: Problem, *, deadline: float | None = None, 
         SAT conflicts per group attempt.
     groups : sequence of int
         Group sizes, tried in this order; after a merge the search starts over.
+    subtrees : bool
+        First re-solve the small inner nodes as wholes (:func:`resynthesize`), in
+        :data:`SUBTREE_SHARE` of the time to ``deadline``.
 
     Returns
     -------
@@ -176,8 +273,11 @@ def merge_terms(tree: Node, problem: Problem, *, deadline: float | None = None, 
     start = time.monotonic()
     report = MergeReport(before=node_count(tree), after=node_count(tree))
     pool = _literal_pool(tree, problem)
+    share = None if deadline is None else time.time() + SUBTREE_SHARE * max(deadline - time.time(), 0.0)
     current = tree
-    for union in unions_by_size(tree):
+    if subtrees:
+        current = resynthesize(tree, problem, report, deadline=share, seed=seed, conflicts=conflicts, pool=pool)
+    for union in unions_by_size(current):
         if deadline is not None and time.time() >= deadline:
             report.stopped = "deadline"
             break
@@ -188,6 +288,67 @@ def merge_terms(tree: Node, problem: Problem, *, deadline: float | None = None, 
     report.after = node_count(current)
     report.seconds = time.monotonic() - start
     return current, report
+
+
+def resynthesize(tree: Node, problem: Problem, report: MergeReport, *, deadline=None, seed: int = 0,
+                 conflicts: int = GROUP_CONFLICTS, max_leaves: int = SUBTREE_LEAVES, pool=None,
+                 proposals: bool = True) -> Node:
+    """``tree`` with inner nodes replaced by smaller subtrees that fit their context.
+
+    Every distinct inner node of 2 to ``max_leaves`` leaves (largest first) is asked of
+    CEGIS anew, with one leaf fewer, over the literal pool: it must hold the points
+    where its value decides the tree's and is wanted inside (:func:`context`), and none
+    where it is wanted outside. A difference or an intersection is re-solved as a whole
+    here, where the union pass only sees groups of union terms. Kept only when every
+    CIT keeps its label and the tree gets smaller; the search starts over after each.
+    With ``proposals``, each attempt on a subtree of at most :data:`PROPOSAL_LEAVES`
+    leaves also gets the :func:`plane_boxes` of its context (127, 147, 155: an
+    intersection of a box and a plane became one box).
+    """
+    points = np.asarray(problem.points, float)
+    labels = np.asarray(problem.labels, bool)
+    counts = np.asarray(problem.counts, float)
+    nodes, values = _literal_pool(tree, problem) if pool is None else pool
+    failed: set = set()
+    while True:
+        inner = [n for n in dict.fromkeys(walk(tree)) if not isinstance(n, Leaf) and n not in failed
+                 and 2 <= leaf_count(n) <= max_leaves and not (isinstance(n, Complement) and isinstance(n.child, Leaf))]
+        found = None
+        for node in sorted(inner, key=node_count, reverse=True):
+            if deadline is not None and time.time() >= deadline:
+                return tree  # its share is over; not the whole stage's deadline
+            failed.add(node)
+            target, care = context(tree, node, points, labels)
+            must, forbid = care & target, care & ~target
+            if not must.any():
+                continue
+            here, known = list(nodes), values
+            if proposals and leaf_count(node) <= PROPOSAL_LEAVES:
+                boxes = [Leaf(b) for b in plane_boxes(problem, must, forbid)]
+                if boxes:
+                    here += boxes
+                    known = np.concatenate([values, np.stack([inside(b, points) for b in boxes], axis=1)], axis=1)
+            rows = must | forbid
+            columns = distinct_columns(known, rows)
+            if not len(columns):
+                continue
+            report.tried += 1
+            rows = np.flatnonzero(rows)
+            limit = GROUP_TIME if deadline is None else max(0.0, min(GROUP_TIME, deadline - time.time()))
+            result = cegis(known[np.ix_(rows, columns)], must[rows], counts[rows], max_leaves=leaf_count(node) - 1,
+                           time_limit=limit, seed=seed, conflicts=conflicts, size_conflicts=conflicts // 2)
+            if not result.solved:
+                continue
+            chosen = tuple(here[j] for j in columns)
+            new = chosen[result.literal] if result.program is None else program_tree(chosen, result.program)
+            candidate = _replaced(tree, node, new)
+            if node_count(candidate) < node_count(tree) and np.array_equal(inside(candidate, points), labels):
+                report.subtrees.append([node_count(node), node_count(new)])
+                found = candidate
+                break
+        if found is None:
+            return tree
+        tree = found
 
 
 def _literal_pool(tree: Node, problem: Problem):
@@ -320,4 +481,4 @@ def _connected(adjacent: np.ndarray, combo) -> bool:
     return len(seen) == len(combo)
 
 
-__all__ = ["MergeReport", "box_extensions", "merge_terms"]
+__all__ = ["MergeReport", "box_extensions", "merge_terms", "resynthesize"]

@@ -53,7 +53,7 @@ REPASS_ROUNDS = 2
 FRONTEND_SHARE = 0.25
 # Term merging on the kept tree: at most this many seconds (within ``timeout``), and
 # none when less than MERGE_MIN_TIME is left. 096 took 8 s for its two merges.
-MERGE_TIME = 10.0
+MERGE_TIME = 12.0
 MERGE_MIN_TIME = 0.5
 
 
@@ -165,7 +165,8 @@ def synthesize(
     greedy_path : bool
         Also put Algorithm 1's greedy cover of all positives (no CEGIS) through
         simplification, the optimization pass (at most :data:`GREEDY_PASS_TIME` s and
-        :data:`GREEDY_PASS_SHARE` of ``timeout``, taken from the synthesis share) and the
+        :data:`GREEDY_PASS_SHARE` of ``timeout``, taken from the synthesis share, and
+        never past ``timeout``) and the
         contraction, before divide and conquer, and return the smallest tree (the
         CEGIS one on a tie; see ``complement_path``). ``metrics["path"]`` says which won,
         ``metrics["cegis_nodes"]`` and ``metrics["greedy_nodes"]`` what each gave; the
@@ -186,8 +187,9 @@ def synthesize(
         smaller from outside (model 133: 91 nodes against 190 for CEGIS over the
         positives).
     merge : bool
-        Then merge groups of two or three adjacent union terms of the kept tree into
-        single smaller terms (:func:`~csgsynth.synth.merge.merge_terms`; at most
+        Then re-solve the kept tree's small subtrees with one leaf fewer and merge
+        groups of two or three adjacent union terms into single smaller terms
+        (:func:`~csgsynth.synth.merge.merge_terms`; at most
         :data:`MERGE_TIME` s, within ``timeout``): the union of part optima is not the
         optimum of the whole (model 096: 23 -> 19 nodes). ``metrics["nodes_before_merge"]``
         and ``info["merge"]`` say what it did.
@@ -235,13 +237,17 @@ def synthesize(
         clock = time.perf_counter()
         report("greedy", "Algorithm 1 cover of all positives, simplified and optimized")
         share = GREEDY_PASS_TIME if timeout is None else float(np.clip(GREEDY_PASS_SHARE * timeout, 1.0, GREEDY_PASS_TIME))
+
+        def greedy_budget() -> float:  # the pass's share, but never past the timeout (at least 1 s)
+            return share if timeout is None else float(np.clip(wall_start + timeout - time.time(), 1.0, share))
+
         raws["greedy"] = greedy_cover(problem, literals)
-        greedy = _finish(raws["greedy"], problem, minimizer, seed, lambda: share, solid_leaves)
+        greedy = _finish(raws["greedy"], problem, minimizer, seed, greedy_budget, solid_leaves)
         report("greedy", f"{greedy.nodes} nodes")
         if complement_path:
             report("greedy", "the box minus Algorithm 1's cover of all negatives, simplified and optimized")
             raws["complement"] = complement_cover(problem, literals)
-            complement = _finish(raws["complement"], problem, minimizer, seed, lambda: share, solid_leaves)
+            complement = _finish(raws["complement"], problem, minimizer, seed, greedy_budget, solid_leaves)
             report("greedy", f"{complement.nodes} nodes")
         timing["greedy"] = time.perf_counter() - clock
     clock = time.perf_counter()
