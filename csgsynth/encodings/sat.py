@@ -8,6 +8,9 @@ Keys of the pool (every variable has a meaning):
     the first / second argument of step ``i`` is argument id ``j``.
 ``("used", j, i)``
     step ``j`` is an argument of step ``i``.
+``("upto", i, j)``
+    the second argument of step ``i`` is argument id ``j`` or an earlier one (forced
+    true by it, for the ordering of commutative arguments).
 ``("val", key, i)``, ``("in", key, i, "a" | "b")``
     at the sample named ``key``: the value of step ``i`` and of its arguments.
 
