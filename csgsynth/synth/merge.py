@@ -328,19 +328,10 @@ def resynthesize(tree: Node, problem: Problem, report: MergeReport, *, deadline=
                 if boxes:
                     here += boxes
                     known = np.concatenate([values, np.stack([inside(b, points) for b in boxes], axis=1)], axis=1)
-            rows = must | forbid
-            columns = distinct_columns(known, rows)
-            if not len(columns):
+            new = _solve(here, known, must, forbid, counts, leaf_count(node) - 1, report,
+                         deadline=deadline, seed=seed, conflicts=conflicts)
+            if new is None:
                 continue
-            report.tried += 1
-            rows = np.flatnonzero(rows)
-            limit = GROUP_TIME if deadline is None else max(0.0, min(GROUP_TIME, deadline - time.time()))
-            result = cegis(known[np.ix_(rows, columns)], must[rows], counts[rows], max_leaves=leaf_count(node) - 1,
-                           time_limit=limit, seed=seed, conflicts=conflicts, size_conflicts=conflicts // 2)
-            if not result.solved:
-                continue
-            chosen = tuple(here[j] for j in columns)
-            new = chosen[result.literal] if result.program is None else program_tree(chosen, result.program)
             candidate = _replaced(tree, node, new)
             if node_count(candidate) < node_count(tree) and np.array_equal(inside(candidate, points), labels):
                 report.subtrees.append([node_count(node), node_count(new)])
@@ -349,6 +340,26 @@ def resynthesize(tree: Node, problem: Problem, report: MergeReport, *, deadline=
         if found is None:
             return tree
         tree = found
+
+
+def _solve(nodes, values: np.ndarray, must: np.ndarray, forbid: np.ndarray, counts: np.ndarray, max_leaves: int,
+           report: MergeReport, *, deadline, seed: int, conflicts: int) -> Node | None:
+    """One attempt: a tree of at most ``max_leaves`` literals of ``nodes`` that holds
+    every ``must`` point and no ``forbid`` point (CEGIS over the distinct literal
+    columns on them), or None."""
+    rows = must | forbid
+    columns = distinct_columns(values, rows)
+    if not len(columns):
+        return None
+    report.tried += 1
+    rows = np.flatnonzero(rows)
+    limit = GROUP_TIME if deadline is None else max(0.0, min(GROUP_TIME, deadline - time.time()))
+    result = cegis(values[np.ix_(rows, columns)], must[rows], counts[rows], max_leaves=max_leaves,
+                   time_limit=limit, seed=seed, conflicts=conflicts, size_conflicts=conflicts // 2)
+    if not result.solved:
+        return None
+    chosen = tuple(nodes[j] for j in columns)
+    return chosen[result.literal] if result.program is None else program_tree(chosen, result.program)
 
 
 def _literal_pool(tree: Node, problem: Problem):
@@ -401,19 +412,10 @@ def _merge_union(tree: Node, union: Node, problem: Problem, report: MergeReport,
                 must = must_cover & cover[:, list(combo)].any(axis=1) & ~cover[:, others].any(axis=1)
                 if max_leaves < 1 or not must.any():
                     continue
-                rows = must | forbid
-                columns = distinct_columns(values, rows)
-                if not len(columns):
+                new = _solve(nodes, values, must, forbid, counts, max_leaves, report,
+                             deadline=deadline, seed=seed, conflicts=conflicts)
+                if new is None:
                     continue
-                report.tried += 1
-                rows = np.flatnonzero(rows)
-                limit = GROUP_TIME if deadline is None else max(0.0, min(GROUP_TIME, deadline - time.time()))
-                result = cegis(values[np.ix_(rows, columns)], must[rows], counts[rows], max_leaves=max_leaves,
-                               time_limit=limit, seed=seed, conflicts=conflicts, size_conflicts=conflicts // 2)
-                if not result.solved:
-                    continue
-                chosen = tuple(nodes[j] for j in columns)
-                new = chosen[result.literal] if result.program is None else program_tree(chosen, result.program)
                 new_terms = [terms[k] for k in others] + [new]
                 new_union = Union(*new_terms)
                 candidate = _replaced(tree, union, new_union)
