@@ -32,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 from csgsynth.csg.surfaces import Cone, Cylinder, Plane, Sphere, Torus  # noqa: E402
 from csgsynth.geometry.auxiliary import surface_faces  # noqa: E402
+from csgsynth.geometry.cit import sign_keys, sign_matrix  # noqa: E402
 from csgsynth.geometry.frontend import FrontendOptions, build_problem, naive_inside  # noqa: E402
 from csgsynth.geometry.io import load_mesh  # noqa: E402
 from csgsynth.geometry.labels import label_points  # noqa: E402
@@ -88,9 +89,27 @@ def unmatched(reference, found, diag: float) -> list:
     return [s for s in reference if not any(same_surface(s, f, diag) for f in found)]
 
 
+def error_cells(problem, points) -> tuple[float, float]:
+    """Of ``points`` (those Algorithm 1 gets wrong): the share in cells no CIT sample
+    reached (their sign vector is no CIT's, so Algorithm 1 leaves them out: a sampling
+    limit, not a missing surface) and the share in impure CITs (inside and outside
+    samples in one cell: a surface the detector did not find)."""
+    if not len(points):
+        return 0.0, 0.0
+    keys = sign_keys(sign_matrix(problem.surfaces, points))
+    cits = sign_keys(np.asarray(problem.signs, bool))
+    order = np.argsort(cits)
+    where = np.clip(np.searchsorted(cits[order], keys), 0, len(cits) - 1)
+    seen = cits[order][where] == keys
+    impure = np.zeros(len(points), bool)
+    impure[seen] = np.asarray(problem.impurity)[order[where[seen]]] > 0
+    return float(np.mean(~seen)), float(np.mean(impure))
+
+
 def describability(problem, mesh, n: int, seed: int) -> dict:
     """Algorithm 1's error against the mesh on ``n`` seeded points of the box, with the
-    share of the error within 0.5% of the diagonal of a round surface (tessellation)."""
+    share of the error within 0.5% of the diagonal of a round surface (tessellation)
+    and the shares in unsampled cells and impure CITs (:func:`error_cells`)."""
     rng = np.random.default_rng(seed)
     box = np.asarray(problem.bbox, float)
     pts = box[0] + rng.random((n, 3)) * (box[1] - box[0])
@@ -103,9 +122,12 @@ def describability(problem, mesh, n: int, seed: int) -> dict:
         dist = np.min(np.abs(np.stack([s.f(pts[wrong]) for s in rounds], axis=1)), axis=1)
         near_round = int(np.count_nonzero(dist <= 0.005 * diagonal(mesh)))
     inside = int(truth.sum())
+    unseen, impure = error_cells(problem, pts[wrong])
     return {
         "rel_volume_error": len(wrong) / inside,
         "error_near_round_fraction": near_round / len(wrong) if len(wrong) else 0.0,
+        "error_unsampled_fraction": unseen,
+        "error_impure_fraction": impure,
         "mc_points": n,
     }
 
@@ -281,12 +303,16 @@ def summary(results: dict) -> str:
     if models:
         errors = {k: v["rel_volume_error"] for k, v in models.items()}
         over = {k: round(100 * v, 3) for k, v in errors.items() if v > 0.01}
+        split = {k: f"{100 * models[k]['error_near_round_fraction']:.0f}% near round, "
+                    f"{100 * models[k].get('error_unsampled_fraction', 0):.0f}% in unsampled cells, "
+                    f"{100 * models[k].get('error_impure_fraction', 0):.0f}% in impure CITs" for k in over}
         slowest = max(models.items(), key=lambda kv: kv[1]["timings"]["total"])
         lines.append(
             f"front end: {results['frontend_seconds_total']:.1f} s over {len(models)} models; "
             f"slowest {slowest[0]} ({slowest[1]['faces']} faces) {slowest[1]['timings']['total']:.1f} s"
         )
         lines.append(f"describability error > 1%: {over or 'none'}")
+        lines += [f"  {k}: of its error {v}" for k, v in split.items()]
         gt = {k: v["gt_unmatched"] for k, v in models.items() if "gt_unmatched" in v}
         for k, missing in gt.items():
             for s in missing:
