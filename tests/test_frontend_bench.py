@@ -1,0 +1,35 @@
+"""benchmarks/frontend.py: where Algorithm 1's wrong points lie (no detection run)."""
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+import frontend as bench  # noqa: E402
+from csgsynth.csg.solids import Box  # noqa: E402
+from csgsynth.csg.tree import Leaf  # noqa: E402
+from csgsynth.synth.testing import problem_from_tree  # noqa: E402
+
+
+def test_error_cells_tell_unsampled_cells_from_impure_cits():
+    # Two boxes side by side; every cell of the box's 12 planes holds CIT samples except
+    # what we drop: the CITs inside the right box are removed (unsampled cells), and the
+    # CIT holding the left box's centre is marked impure.
+    left, right = Box.from_bounds((0, 0, 0), (1, 1, 1)), Box.from_bounds((2, 0, 0), (3, 1, 1))
+    problem = problem_from_tree(Leaf(left) | Leaf(right), n=20_000, seed=0)
+    points = np.asarray(problem.points)
+    keep = ~np.all((points > [2, 0, 0]) & (points < [3, 1, 1]), axis=1)
+    impurity = np.asarray(problem.impurity, float)[keep].copy()
+    centre = np.flatnonzero(np.all((points[keep] > 0) & (points[keep] < 1), axis=1))
+    assert len(centre) == 1  # the one cell inside the left box
+    impurity[centre] = 0.25
+    cut = dataclasses.replace(problem, points=points[keep], signs=np.asarray(problem.signs)[keep],
+                              labels=np.asarray(problem.labels)[keep], counts=np.asarray(problem.counts)[keep],
+                              impurity=impurity, segments=np.asarray(problem.segments)[keep])
+    wrong = np.array([[2.5, 0.5, 0.5], [2.2, 0.1, 0.9], [0.5, 0.5, 0.5], [0.1, 0.2, 0.3], [1.5, 0.5, 0.5]])
+    unsampled, impure = bench.error_cells(cut, wrong)
+    assert unsampled == 2 / 5 and impure == 2 / 5  # the last point is in a pure, sampled cell
+    assert bench.error_cells(cut, np.zeros((0, 3))) == (0.0, 0.0)
