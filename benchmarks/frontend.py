@@ -4,8 +4,9 @@ For every model: surfaces per kind, auxiliary planes, solid candidates, CITs, po
 CITs, impure-CIT volume fraction, segments and seconds per stage; the describability
 check (Algorithm 1's tree against the mesh, Monte Carlo on ``--mc`` seeded points);
 for the 9 models with a ``csg.scad``, the ground-truth surfaces that bound the solid
-and are not matched by a problem surface (also with the detector's residual pass); noise rows (vertex noise of 1% and 2% of the
-diagonal) and a remeshed row (trimesh subdivision) for ``--noise-models``.
+and are not matched by a problem surface (also with the detector's residual pass);
+noise rows (vertex noise of 1% and 2% of the diagonal) and a remeshed row (trimesh
+subdivision) for ``--noise-models``.
 
 Usage::
 
@@ -32,7 +33,7 @@ sys.path.insert(0, str(ROOT))
 
 from csgsynth.csg.surfaces import Cone, Cylinder, Plane, Sphere, Torus  # noqa: E402
 from csgsynth.geometry.auxiliary import surface_faces  # noqa: E402
-from csgsynth.geometry.cit import sign_keys, sign_matrix  # noqa: E402
+from csgsynth.geometry.cit import match_signs, sign_matrix  # noqa: E402
 from csgsynth.geometry.frontend import FrontendOptions, build_problem, naive_inside  # noqa: E402
 from csgsynth.geometry.io import load_mesh  # noqa: E402
 from csgsynth.geometry.labels import label_points  # noqa: E402
@@ -96,13 +97,10 @@ def error_cells(problem, points) -> tuple[float, float]:
     samples in one cell: a surface the detector did not find)."""
     if not len(points):
         return 0.0, 0.0
-    keys = sign_keys(sign_matrix(problem.surfaces, points))
-    cits = sign_keys(np.asarray(problem.signs, bool))
-    order = np.argsort(cits)
-    where = np.clip(np.searchsorted(cits[order], keys), 0, len(cits) - 1)
-    seen = cits[order][where] == keys
+    index = match_signs(np.asarray(problem.signs, bool), sign_matrix(problem.surfaces, points))
+    seen = index >= 0
     impure = np.zeros(len(points), bool)
-    impure[seen] = np.asarray(problem.impurity)[order[where[seen]]] > 0
+    impure[seen] = np.asarray(problem.impurity)[index[seen]] > 0
     return float(np.mean(~seen)), float(np.mean(impure))
 
 

@@ -13,6 +13,7 @@ from csgsynth.geometry.cit import (
     cits_from_samples,
     group_signs,
     impure_volume_fraction,
+    match_signs,
     near_surface_samples,
     sampling_box,
     sign_matrix,
@@ -118,3 +119,17 @@ def test_sign_keys_are_equal_exactly_for_equal_rows():
     assert np.array_equal(keys[:, None] == keys[None, :], same.all(axis=2))
     assert keys[7] == keys[3]
     assert len(set(sign_keys(np.zeros((4, 0), bool)).tolist())) == 1
+
+
+def test_match_signs_finds_each_rows_table_row_or_minus_one():
+    rng = np.random.default_rng(3)
+    table = np.unique(rng.random((40, 11)) < 0.5, axis=0)[rng.permutation(np.arange(30))]
+    rows = rng.integers(0, len(table), 200)
+    signs = table[rows].copy()
+    signs[::7] = ~signs[::7]  # mostly rows no table row has
+    got = match_signs(table, signs)
+    for row, index in zip(signs, got):
+        hits = np.flatnonzero((table == row).all(axis=1))
+        assert index == (hits[0] if len(hits) else -1)
+    assert (got[1::7] == rows[1::7]).all()
+    assert (match_signs(table[:0], signs) == -1).all()

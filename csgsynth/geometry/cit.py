@@ -79,6 +79,18 @@ def sign_keys(signs: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(packed).view(np.dtype((np.void, packed.shape[1]))).ravel()
 
 
+def match_signs(table: np.ndarray, signs: np.ndarray) -> np.ndarray:
+    """``(n,) int``: the row of ``table`` (distinct sign vectors, e.g. the CITs') equal
+    to each row of ``signs``, or -1 where none is."""
+    keys = sign_keys(table)
+    wanted = sign_keys(signs)
+    if not len(keys):
+        return np.full(len(wanted), -1, dtype=np.int64)
+    order = np.argsort(keys)
+    at = np.clip(np.searchsorted(keys[order], wanted), 0, len(keys) - 1)
+    return np.where(keys[order][at] == wanted, order[at], -1).astype(np.int64)
+
+
 def group_signs(signs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Group the rows of a sign matrix.
 

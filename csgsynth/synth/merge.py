@@ -23,8 +23,9 @@ mesh is.
 What a union must be, and where, comes from the tree around it (:func:`context`): in
 the complement form, the box minus a union, the union must hold the negatives inside
 the box and no positive; under an intersection with the sampled box (the clip of an
-unbounded tree) it matters only inside the box. Every accepted merge keeps every CIT's label (checked on all of them) and strictly
-lowers :func:`~csgsynth.csg.evaluate.node_count`.
+unbounded tree) it matters only inside the box. Every accepted merge keeps every CIT's
+label (checked on all of them) and strictly lowers
+:func:`~csgsynth.csg.evaluate.node_count`.
 """
 
 from __future__ import annotations
@@ -322,13 +323,14 @@ def resynthesize(tree: Node, problem: Problem, report: MergeReport, *, deadline=
             must, forbid = care & target, care & ~target
             if not must.any():
                 continue
+            leaves = leaf_count(node)
             here, known = list(nodes), values
-            if proposals and leaf_count(node) <= PROPOSAL_LEAVES:
+            if proposals and leaves <= PROPOSAL_LEAVES:
                 boxes = [Leaf(b) for b in plane_boxes(problem, must, forbid)]
                 if boxes:
                     here += boxes
                     known = np.concatenate([values, np.stack([inside(b, points) for b in boxes], axis=1)], axis=1)
-            new = _solve(here, known, must, forbid, counts, leaf_count(node) - 1, report,
+            new = _solve(here, known, must, forbid, counts, leaves - 1, report,
                          deadline=deadline, seed=seed, conflicts=conflicts)
             if new is None:
                 continue
@@ -483,4 +485,4 @@ def _connected(adjacent: np.ndarray, combo) -> bool:
     return len(seen) == len(combo)
 
 
-__all__ = ["MergeReport", "box_extensions", "merge_terms", "resynthesize"]
+__all__ = ["MergeReport", "box_extensions", "merge_terms", "plane_boxes", "resynthesize"]

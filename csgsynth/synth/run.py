@@ -19,7 +19,7 @@ import numpy as np
 from ..csg.evaluate import bounds, inside, leaf_count, node_count
 from ..csg.tree import Intersection, Node
 from ..errors import InputError
-from ..geometry.cit import sign_keys, sign_matrix
+from ..geometry.cit import match_signs, sign_matrix
 from ..problem import PROBLEM_KIND, Problem
 from .divide import (DivideOptions, box_minus, complement_cover, divide_and_conquer, greedy_cover, sampled_box,
                      segment_groups, swapped_problem)
@@ -527,13 +527,10 @@ def volume_check(tree: Node, problem: Problem, mesh, n: int, seed: int, mesh_sam
 
     rng = np.random.default_rng([seed, 7])
     points = rng.uniform(problem.bbox[0], problem.bbox[1], (int(n), 3))
-    sample_keys = sign_keys(sign_matrix(problem.surfaces, points))
-    pure = np.flatnonzero(np.asarray(problem.impurity) == 0)
-    pure_keys = sign_keys(np.asarray(problem.signs, bool)[pure])
-    order = np.argsort(pure_keys)
-    where = np.clip(np.searchsorted(pure_keys[order], sample_keys), 0, max(len(pure) - 1, 0))
-    keep = (pure_keys[order][where] == sample_keys) if len(pure) else np.zeros(len(points), bool)
-    cit = pure[order[where[keep]]]
+    index = match_signs(np.asarray(problem.signs, bool), sign_matrix(problem.surfaces, points))
+    keep = index >= 0
+    keep[keep] = np.asarray(problem.impurity)[index[keep]] == 0
+    cit = index[keep]
     pts = points[keep]
     values = inside(tree, pts)
     errors = int(np.sum(values != np.asarray(problem.labels)[cit]))
