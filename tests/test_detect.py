@@ -124,6 +124,25 @@ def test_a_noisy_box_gives_six_planes():
         assert abs(abs(plane.offset) - (1.0, 1.5, 2.0)[axis]) < 0.01 * diag
 
 
+@pytest.mark.parametrize("level", [0.0025, 0.005])
+def test_noisy_slivers_of_a_cap_fan_stay_one_plane(level):
+    """A 200-gon's caps are fans of long slivers: under vertex noise far below their
+    length they tilt far from the cap, so only their least height says whether their
+    own normal can be trusted (taking their size from the area gave 25 planes and 41
+    cylinders at 0.25% noise)."""
+    mesh = capped_cylinder(radius=1.5, height=3.0, segments=200)
+    diag = float(np.linalg.norm(mesh.extents))
+    rng = np.random.default_rng(0)
+    noisy = trimesh.Trimesh(mesh.vertices + rng.normal(0, level * diag / math.sqrt(3), mesh.vertices.shape),
+                            mesh.faces, process=False)
+    det = detect_surfaces(noisy, seed=0, tolerances=Tolerances(noise=level))
+    assert kinds(det) == {"plane": 2, "cylinder": 1}
+    (cylinder,) = [s for s in det.surfaces if isinstance(s, Cylinder)]
+    assert abs(cylinder.radius - 1.5) < 2 * level * diag
+    caps = sorted(s.offset * s.normal[2] for s in det.surfaces if s.kind == "plane")
+    assert np.allclose(caps, [-1.5, 1.5], atol=2 * level * diag)
+
+
 def test_a_remeshed_input_gives_the_same_primitives():
     mesh = capped_cylinder(radius=1.5, height=3.0, segments=60)
     base = detect_surfaces(mesh, seed=0, tolerances=TOL)

@@ -35,7 +35,7 @@ _RESIDUAL_TOL = 2e-4
 # round surfaces the selection left out carry about 1e-5 each (150), zero-area
 # slivers nothing; the surfaces it is for, 0.05% (162's ring) to 0.08% (160's holes).
 _RESIDUAL_MIN_AREA = 1e-4
-# Under noise, facets whose size (sqrt(2 * area)) exceeds this many noise levels keep their normal.
+# Under noise, facets whose least height exceeds this many noise levels keep their normal.
 _RELIABLE_FACET = 8.0
 
 
@@ -112,9 +112,16 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
     if tolerances.noise > 0:
         # Noise: facet normals and dihedral angles mean nothing; fitted normals are
         # smooth, so faceted round surfaces need no allowance either.
-        # A facet much larger than the noise keeps a reliable normal of its own.
+        # A facet much larger than the noise keeps a reliable normal of its own. Its
+        # size is its least height (twice the area over the longest edge): a long
+        # sliver of a CAD tessellation tilts by up to 90 degrees under noise far
+        # below its length (145 at 0.25%: 194 large slivers of one plane, 83 to 90
+        # degrees off it).
         own = np.asarray(mesh.face_normals, dtype=float)
-        reliable = np.sqrt(2.0 * np.asarray(mesh.area_faces)) >= _RELIABLE_FACET * tolerances.noise * diag
+        tri = np.asarray(mesh.triangles, dtype=float)
+        longest = np.linalg.norm(tri - tri[:, [1, 2, 0]], axis=2).max(axis=1)
+        height = 2.0 * np.asarray(mesh.area_faces) / np.maximum(longest, np.finfo(float).tiny)
+        reliable = height >= _RELIABLE_FACET * tolerances.noise * diag
         normals = fitted_normals(samples.points, samples.points, samples.normals)
         keep = reliable[samples.faces]
         normals[keep] = samples.normals[keep]
