@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import warnings
@@ -143,3 +144,24 @@ def test_ground_truth_surfaces_describe_model_145():
     truth = surfaces(read_scad(DATA / "145/csg.scad"))
     result = build_problem(mesh, seed=0, options=FAST, detection=truth)
     assert describability_error(result.problem, mesh, n=200_000, seed=1) <= 0.01
+
+
+def test_cli_noise_option_widens_detection_and_refuses_bad_levels(tmp_path):
+    """``--noise``: on a box with vertex noise of 1% of its diagonal the detector finds its
+    six faces as six planes only when told the noise level; a level outside [0, 0.1] is
+    bad input."""
+    verts, faces = trimesh.creation.box((2.0, 3.0, 4.0)).vertices, trimesh.creation.box().faces
+    for _ in range(2):
+        verts, faces = trimesh.remesh.subdivide(verts, faces)
+    diag = float(np.linalg.norm([2.0, 3.0, 4.0]))
+    noise = np.random.default_rng(0).normal(0, 0.01 * diag / np.sqrt(3), verts.shape)
+    trimesh.Trimesh(verts + noise, faces, process=False).export(tmp_path / "noisy.off")
+    told = _cli("detect", tmp_path / "noisy.off", "-o", tmp_path / "told.json", "--noise", "0.01", "--quiet")
+    assert told.returncode == 0, told.stderr
+    assert "surfaces: 6 plane;" in told.stdout, told.stdout
+    untold = _cli("detect", tmp_path / "noisy.off", "-o", tmp_path / "untold.json", "--quiet")
+    assert untold.returncode == 0, untold.stderr
+    assert not re.search(r"surfaces: [^;]*\b6 plane;", untold.stdout), untold.stdout
+    bad = _cli("detect", tmp_path / "noisy.off", "-o", tmp_path / "bad.json", "--noise", "0.5")
+    assert bad.returncode == 2 and "--noise" in bad.stderr and "Traceback" not in bad.stderr
+    assert not (tmp_path / "bad.json").exists()

@@ -21,6 +21,32 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def noise_level(text: str) -> float:
+    """``--noise``: a fraction of the bounding-box diagonal in [0, 0.1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not 0.0 <= value <= 0.1:
+        raise argparse.ArgumentTypeError(f"must be a fraction of the diagonal in [0, 0.1], got {text}")
+    return value
+
+
+NOISE_HELP = ("expected vertex noise of the input as a fraction of its bounding-box diagonal, e.g. 0.005 "
+              "(default: 0 for a mesh, a clean CAD tessellation; 0.005 for a point cloud's Poisson surface)")
+
+
+def frontend_options(noise: float | None):
+    """The front end's options for ``--noise`` (None: the input's default)."""
+    from dataclasses import replace
+
+    from ..geometry.frontend import FrontendOptions
+    from ..geometry.tolerances import Tolerances
+
+    options = FrontendOptions()
+    return options if noise is None else replace(options, tolerances=Tolerances(noise=noise))
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "detect",
@@ -36,6 +62,7 @@ def register(subparsers) -> None:
     parser.add_argument("--force", action="store_true", help="overwrite the output")
     parser.add_argument("--segment-size", type=_positive_int, default=None, metavar="N", help="most positive CITs per segment (default 24)")
     parser.add_argument("--max-memory", type=_positive_int, default=None, metavar="MB", help="memory budget of sampling in MB (default 1024)")
+    parser.add_argument("--noise", type=noise_level, default=None, metavar="FRACTION", help=NOISE_HELP)
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     parser.set_defaults(func=run)
 
@@ -43,11 +70,10 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from ..geometry.frontend import FrontendOptions
     from ..output import atomic_output, check_output_path
 
     check_output_path(args.output, args.force)
-    options = FrontendOptions()
+    options = frontend_options(args.noise)
     if args.segment_size is not None:
         options = replace(options, max_segment_size=args.segment_size)
     if args.max_memory is not None:

@@ -22,6 +22,8 @@ import sys
 import time
 from pathlib import Path
 
+from .detect import NOISE_HELP, frontend_options, noise_level
+
 BSH_SUFFIX = ".bsh.json"
 
 
@@ -34,7 +36,8 @@ def register(subparsers) -> None:
         description="Detect primitives, build CITs, synthesize per segment (CEGIS with SAT, SMT, QUBO or GA), "
                     "simplify, optimize (Friedrich et al.), validate; write the tree and/or its BSH.",
     )
-    parser.add_argument("model", help="mesh (.off .stl .obj .ply), tree (.scad .json) or problem (.json)")
+    parser.add_argument("model", help="mesh (.off .stl .obj .ply), tree (.scad .json), problem (.json) "
+                        "or point cloud (.xyz .pcd, .ply without faces; the [scan] extra)")
     parser.add_argument("-o", "--output", required=True,
                         help="tree to write: .scad, .json, .stl, .obj, .off, .ply, .3mf; or .bsh.json for its BSH")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random step (default 0)")
@@ -71,6 +74,7 @@ def register(subparsers) -> None:
                         help="effort per CEGIS attempt in SAT conflicts (sat backend; default 20000, half of it "
                              "per leaf count): the tree then does not depend on the machine's speed; 0: use "
                              "wall-clock budgets")
+    parser.add_argument("--noise", type=noise_level, default=None, metavar="FRACTION", help=NOISE_HELP)
     parser.add_argument("--volume-samples", type=int, default=1_000_000, help="validation samples (0: skip)")
     parser.add_argument("--report", default=None, help="also write the result's metrics as JSON here")
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")
@@ -116,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
                         size_conflicts=(args.attempt_conflicts // 2) or None, solid_leaves=not args.plane_leaves,
                         volume_samples=args.volume_samples, greedy_path=not args.no_greedy_path,
                         complement_path=not args.no_complement_path, merge=not args.no_merge,
-                        progress=progress)
+                        frontend_options=frontend_options(args.noise), progress=progress)
     generation = None
     if bsh_target is not None:
         from ..bsh.generate import bsh_from_tree
