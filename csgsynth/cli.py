@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from . import __version__
@@ -67,6 +68,11 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except MemoryError:
         print("csgsynth: error: out of memory (try a smaller model or a lower sample count)", file=sys.stderr)
+        return EXIT_FAILURE
+    except BrokenPipeError:
+        # The reader of stdout went away (``csgsynth info x | head``): not an error of
+        # ours. Point stdout at devnull so that the interpreter's final flush is quiet.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_FAILURE
 
 

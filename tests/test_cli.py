@@ -234,3 +234,12 @@ def test_render_formats_round_trip_through_info(tmp_path):
         done = cli("info", out, "--json")
         assert done.returncode == 0, done.stderr
         assert json.loads(done.stdout)["mesh"]["volume"] == pytest.approx(expected, rel=1e-9)
+
+
+def test_a_closed_pipe_is_no_traceback(tmp_path):
+    """``csgsynth info part.scad | true``: the reader is gone before csgsynth writes."""
+    example = EXAMPLES[0]
+    done = subprocess.run(f'"{sys.executable}" -m csgsynth.cli info "{example}" 2>"{tmp_path / "err"}" | true',
+                          shell=True, cwd=REPO, timeout=300)
+    assert done.returncode == 0  # the pipeline's status is true's
+    assert "Traceback" not in (tmp_path / "err").read_text()
