@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 import warnings
 from pathlib import Path
@@ -67,13 +66,33 @@ def test_poisson_reconstruction_is_closed_and_close_to_the_shape():
 
 
 @pytest.mark.scan
+@pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
+def test_synthesize_takes_a_point_cloud_file(tmp_path):
+    """``synthesize`` on an ``.xyz`` file: the Poisson surface is the mesh it validates
+    against, and the tree's volume is the box's within 3%."""
+    from csgsynth.csg.evaluate import inside
+    from csgsynth.synth.run import synthesize
+
+    box = trimesh.creation.box((2.0, 3.0, 4.0))
+    points, _ = trimesh.sample.sample_surface(box, 5000, seed=0)
+    np.savetxt(tmp_path / "box.xyz", points)
+    result = synthesize(tmp_path / "box.xyz", timeout=60, volume_samples=100_000)
+    assert result.metrics["valid"]
+    lo, hi = np.array([-1.5, -2.0, -2.5]), np.array([1.5, 2.0, 2.5])  # the box (+-1, 1.5, 2) and a margin
+    q = np.random.default_rng(2).uniform(lo, hi, (200_000, 3))
+    volume = inside(result.tree, q).mean() * float(np.prod(hi - lo))
+    assert abs(volume - 24.0) <= 0.03 * 24.0
+
+
+@pytest.mark.scan
 @pytest.mark.slow
 @pytest.mark.benchmark_data
 @pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
 @pytest.mark.skipif(not DATA.is_dir(), reason="benchmark data missing")
-@pytest.mark.skipif(not os.environ.get("CSGSYNTH_SCAN_BENCH"), reason="minutes per model (detection on a Poisson surface); set CSGSYNTH_SCAN_BENCH=1")
 @pytest.mark.parametrize("model", ["011", "096", "145"])
 def test_a_scan_of_a_benchmark_mesh_gives_a_describable_problem(model):
+    """20,000 points without normals -> Poisson surface -> problem: Algorithm 1 within 3%
+    of the mesh (about 40 s per model; the detector assumes the surface's noise level)."""
     from csgsynth.geometry.frontend import describability_error
     from csgsynth.geometry.io import load_mesh
 
@@ -82,4 +101,5 @@ def test_a_scan_of_a_benchmark_mesh_gives_a_describable_problem(model):
         mesh = load_mesh(DATA / model / "csg_high_res.off")
     points, _ = trimesh.sample.sample_surface(mesh, 20_000, seed=0)
     result = pointcloud.build_problem_from_points(points, seed=0)
+    assert result.stats["detection_noise"] == pointcloud.RECONSTRUCTION_NOISE
     assert describability_error(result.problem, mesh, n=200_000, seed=1) <= 0.03

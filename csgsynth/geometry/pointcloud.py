@@ -8,7 +8,13 @@ A point cloud has no inside; the route to a Problem is:
 3. screened Poisson reconstruction (open3d) of a closed surface, flipped outward if
    its volume is negative, cleaned to a single closed component;
 4. the same front end as for meshes on that surface: detection, CIT labels by its
-   winding number.
+   winding number. The surface rounds sharp edges and ripples, so detection treats
+   it as a mesh with vertex noise of :data:`RECONSTRUCTION_NOISE` of the diagonal
+   (unless the options give their own tolerances). Measured on 20,000 points sampled
+   from benchmark meshes 011, 096 and 145 (Algorithm 1's error against the mesh):
+   2.0%, 4.6% and 4.0% at 0.2%; 2.5%, 2.3% and 2.8% at 0.5%; with a clean mesh's
+   tolerances 096 gave 498 surfaces and 49%. The Poisson surface itself is 0.9%,
+   3.1% and 2.2% off the mesh.
 
 Without open3d installed every entry point raises an InputError naming the extra.
 """
@@ -23,6 +29,9 @@ from ..errors import InputError
 
 POINT_CLOUD_FORMATS = ("ply", "pcd", "xyz")
 MIN_POINTS = 100
+# Vertex noise (fraction of the diagonal) the detector assumes on a Poisson surface of
+# octree depth 8 (see the module docstring).
+RECONSTRUCTION_NOISE = 0.005
 SCAN_EXTRA_MESSAGE = (
     "point-cloud input needs the optional [scan] extra (open3d): "
     "pip install 'csgsynth[scan]'  (or: pip install open3d)"
@@ -143,32 +152,54 @@ def reconstruct_surface(points, normals=None, *, neighbours: int = 30, depth: in
     return mesh
 
 
+def scan_options(options=None):
+    """``options`` (default ``FrontendOptions()``) for a Poisson surface: unless they
+    give tolerances, those of a mesh with :data:`RECONSTRUCTION_NOISE` vertex noise."""
+    from dataclasses import replace
+
+    from .frontend import FrontendOptions
+    from .tolerances import Tolerances
+
+    options = options or FrontendOptions()
+    if options.tolerances is None:
+        options = replace(options, tolerances=Tolerances(noise=RECONSTRUCTION_NOISE))
+    return options
+
+
 def build_problem_from_points(points, normals=None, *, seed: int = 0, options=None, progress=None, depth: int = 8):
     """Point cloud -> closed surface -> :func:`~.frontend.build_problem`.
+
+    ``options.tolerances`` None (the default): detection assumes vertex noise of
+    :data:`RECONSTRUCTION_NOISE` of the diagonal.
 
     Returns
     -------
     result : FrontendResult
-        ``result.stats["reconstruction_faces"]`` gives the size of the Poisson mesh.
+        ``result.stats["reconstruction_faces"]`` gives the size of the Poisson mesh,
+        ``result.stats["detection_noise"]`` the noise level detection assumed.
     """
-    from .frontend import FrontendOptions, build_problem
+    from .frontend import build_problem
 
     report = progress or (lambda stage, message: None)
     report("reconstruct", f"Poisson reconstruction of {len(np.asarray(points))} points")
     mesh = reconstruct_surface(points, normals, depth=depth)
-    result = build_problem(mesh, seed=seed, options=options or FrontendOptions(), progress=progress)
+    options = scan_options(options)
+    result = build_problem(mesh, seed=seed, options=options, progress=progress)
     result.stats["reconstruction_faces"] = int(len(mesh.faces))
+    result.stats["detection_noise"] = float(options.tolerances.noise)
     return result
 
 
 __all__ = [
     "POINT_CLOUD_FORMATS",
     "MIN_POINTS",
+    "RECONSTRUCTION_NOISE",
     "SCAN_EXTRA_MESSAGE",
     "require_open3d",
     "is_point_cloud_file",
     "read_point_cloud",
     "check_points",
     "reconstruct_surface",
+    "scan_options",
     "build_problem_from_points",
 ]

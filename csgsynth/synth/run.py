@@ -64,7 +64,9 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
     ----------
     model : Problem, trimesh.Trimesh, or path
         A path may name a saved problem (``.json`` of kind ``csgsynth.problem``), a
-        mesh (``.off .stl .obj .ply``) or a tree (``.scad``, tree ``.json``).
+        mesh (``.off .stl .obj .ply``), a tree (``.scad``, tree ``.json``) or a point
+        cloud (``.xyz .pcd``, a ``.ply`` without faces; the ``[scan]`` extra): its
+        Poisson surface is the mesh (:mod:`csgsynth.geometry.pointcloud`).
     """
     if isinstance(model, Problem):
         return model, None, {}, {}
@@ -78,9 +80,21 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
                 kind = None
             if kind == PROBLEM_KIND:
                 return Problem.load(path), None, {}, {}
-        from ..geometry.io import load_model
+        from ..geometry.pointcloud import is_point_cloud_file
 
-        mesh = load_model(path).mesh
+        if is_point_cloud_file(path):
+            from ..geometry.pointcloud import check_points, read_point_cloud, reconstruct_surface, scan_options
+
+            points, normals = read_point_cloud(path)
+            points = check_points(points)
+            report = progress or (lambda stage, message: None)
+            report("reconstruct", f"Poisson reconstruction of {len(points)} points")
+            mesh = reconstruct_surface(points, normals)
+            frontend_options = scan_options(frontend_options)
+        else:
+            from ..geometry.io import load_model
+
+            mesh = load_model(path).mesh
     elif hasattr(model, "vertices") and hasattr(model, "faces"):
         mesh = model
     else:
