@@ -134,6 +134,7 @@ def synthesize(
     Parameters
     ----------
     model : path, trimesh.Trimesh or Problem
+        Any input :func:`load_input` accepts (mesh, tree, saved problem or point cloud).
     seed : int
         Seeds the front end, the CEGIS sample choice and the validation samples.
     timeout : float, optional
