@@ -43,6 +43,9 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/io_eval.py --data $(DATA)
+	$(PY) benchmarks/frontend.py --data $(DATA) --noise-models
+	$(PY) benchmarks/frontend.py --data $(DATA) --models --noise-models 011 096 145 160 \
+		--levels 0.0025 0.005 0.01 0.02 --out benchmarks/results/frontend_noise.json
 	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 150 --task-time-limit 290
 	for part in inflated shipped qubo qubo-random report; do $(PY) benchmarks/minimizers.py $$part --data $(DATA) || exit 1; done
 	$(PY) benchmarks/bsh.py --data $(DATA)

@@ -5,14 +5,19 @@ CITs, impure-CIT volume fraction, segments and seconds per stage; the describabi
 check (Algorithm 1's tree against the mesh, Monte Carlo on ``--mc`` seeded points);
 for the 9 models with a ``csg.scad``, the ground-truth surfaces that bound the solid
 and are not matched by a problem surface (also with the detector's residual pass);
-noise rows (vertex noise of 1% and 2% of the diagonal) and a remeshed row (trimesh
-subdivision) for ``--noise-models``.
+noise rows (vertex noise of ``--levels``, default 1% and 2% of the diagonal, errors
+against the clean mesh, with :func:`noise_oracle`'s reference: the clean mesh's own
+surfaces on the noisy mesh) and a remeshed row (trimesh subdivision) for
+``--noise-models``.
 
 Usage::
 
-    .venv/bin/python benchmarks/frontend.py --data ../shared/benchmarks/inversecsg
+    .venv/bin/python benchmarks/frontend.py --data ../shared/benchmarks/inversecsg --noise-models
+    .venv/bin/python benchmarks/frontend.py --models --noise-models 011 096 145 160 \
+        --levels 0.0025 0.005 0.01 0.02 --out benchmarks/results/frontend_noise.json
 
-writes ``benchmarks/results/frontend.json`` and prints a table.
+write ``benchmarks/results/frontend.json`` (the 50 models) and ``frontend_noise.json``
+(noise and remeshed rows) and print a table.
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ NOISE_MODELS = "011 096 145 160".split()
 ROUND_KINDS = ("sphere", "cylinder", "cone", "torus")
 GT_TOL = 1e-3
 GT_MIN_AREA = 1e-6
+GT_PLANE_ANGLE = 1.0  # degrees
 
 
 def diagonal(mesh) -> float:
@@ -147,10 +153,15 @@ def ground_truth(model_dir: Path, mesh, problem) -> dict:
     diag = diagonal(mesh)
     truth = list(dict.fromkeys(surfaces(read_scad(model_dir / "csg.scad"))))
     # A surface bounds the solid where mesh faces lie on it (vertices within GT_TOL of
-    # the diagonal, normals within 26 degrees) and their area is not nil (162's
-    # tessellated sphere touches the planes of the cube it was cut by in zero-area
-    # slivers).
-    patches = surface_faces(truth, mesh, tol=GT_TOL * diag)
+    # the diagonal; normals within GT_PLANE_ANGLE of a plane's, as a flat face's are,
+    # and within 26 degrees of a round surface's, as a tessellation's facets are) and
+    # their area is not nil (162's tessellated sphere touches the planes of the cube it
+    # was cut by in zero-area slivers). A looser angle for planes took the small facets
+    # of 153's cylinders that pass within GT_TOL of a plane of its csg.scad (normals
+    # 6 to 24 degrees off) for faces on that plane.
+    round_patches = surface_faces(truth, mesh, tol=GT_TOL * diag)
+    plane_patches = surface_faces(truth, mesh, tol=GT_TOL * diag, angle=math.radians(GT_PLANE_ANGLE))
+    patches = [p if isinstance(s, Plane) else r for s, p, r in zip(truth, plane_patches, round_patches)]
     area = np.asarray(mesh.area_faces)
     bounding = [s for s, p in zip(truth, patches) if len(p) and area[p].sum() > GT_MIN_AREA * area.sum()]
     missing = unmatched(bounding, problem.surfaces, diag)
@@ -167,6 +178,34 @@ def noisy(mesh, level: float, seed: int):
     out = mesh.copy()
     sigma = level * diagonal(mesh) / math.sqrt(3.0)
     out.vertices = np.asarray(mesh.vertices) + rng.normal(0.0, sigma, mesh.vertices.shape)
+    return out
+
+
+def noise_oracle(mesh, noisy_mesh, mc: int, seed: int, options) -> dict:
+    """What a perfect detector could reach on ``noisy_mesh`` (``mesh`` with its vertices
+    moved): Algorithm 1's error against the clean ``mesh`` when the problem is built on
+    the noisy mesh from (a) the clean mesh's own detected surfaces, so that only the
+    noisy inside/outside labels differ, and (b) those surfaces refitted by least squares
+    on the noisy vertices of the facets the clean detection gave each (a detector that
+    assigns every facet right and fits as well as the vertices allow)."""
+    from csgsynth.geometry.detect import detect_surfaces
+    from csgsynth.geometry.ransac_fit import refit, surface_row, to_surface
+
+    clean = detect_surfaces(mesh, seed=seed)
+    faces = np.asarray(noisy_mesh.faces)
+    vertices = np.asarray(noisy_mesh.vertices, float)
+    refitted = []
+    for i, surface in enumerate(clean.surfaces):
+        points = vertices[np.unique(faces[clean.face_labels == i])]
+        row = refit(surface.kind, surface_row(surface), points, np.zeros_like(points))
+        fitted = to_surface(surface.kind, row)
+        if surface.kind == "plane" and float(np.dot(fitted.normal, surface.normal)) < 0:
+            fitted = fitted.flipped()
+        refitted.append(fitted)
+    out = {}
+    for name, surfaces in (("oracle_clean_surfaces", clean.surfaces), ("oracle_refitted", refitted)):
+        built = build_problem(noisy_mesh, seed=seed, options=options, detection=surfaces)
+        out[name] = describability(built.problem, mesh, mc, seed + 1)["rel_volume_error"]
     return out
 
 
@@ -246,8 +285,9 @@ def main(argv=None) -> int:
             opts = replace(options, tolerances=Tolerances(noise=level))
             result = build_problem(noisy_mesh, seed=args.seed, options=opts)
             entry = row(noisy_mesh, result, args.mc, args.seed, reference_mesh=mesh)
+            entry.update(noise_oracle(mesh, noisy_mesh, args.mc, args.seed, options))
             results["noise"][f"{model}@{level}"] = entry
-            print(format_row(f"{model} noise {level:.0%}", entry), flush=True)
+            print(format_row(f"{model} noise {100 * level:g}%", entry) + oracle_note(entry), flush=True)
         fine = mesh.subdivide()
         result = build_problem(fine, seed=args.seed, options=options)
         entry = row(fine, result, args.mc, args.seed, reference_mesh=mesh)
@@ -292,11 +332,20 @@ def format_row(name: str, e: dict) -> str:
     )
 
 
+def oracle_note(e: dict) -> str:
+    """The noise row's oracle errors (:func:`noise_oracle`), when measured."""
+    if "oracle_refitted" not in e:
+        return ""
+    return (f"  oracle: clean surfaces {100 * e['oracle_clean_surfaces']:.2f}%, "
+            f"refitted on noisy vertices {100 * e['oracle_refitted']:.2f}%")
+
+
 def summary(results: dict) -> str:
     models = results["models"]
     lines = [HEADER]
     lines += [format_row(k, v) for k, v in models.items()]
-    lines += [format_row(f"{k.split('@')[0]} noise {float(k.split('@')[1]):.0%}", v) for k, v in results["noise"].items()]
+    lines += [format_row(f"{k.split('@')[0]} noise {100 * float(k.split('@')[1]):g}%", v) + oracle_note(v)
+              for k, v in results["noise"].items()]
     lines += [format_row(f"{k} subdivided", v) for k, v in results["remesh"].items()]
     if models:
         errors = {k: v["rel_volume_error"] for k, v in models.items()}

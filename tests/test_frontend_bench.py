@@ -33,3 +33,23 @@ def test_error_cells_tell_unsampled_cells_from_impure_cits():
     unsampled, impure = bench.error_cells(cut, wrong)
     assert unsampled == 2 / 5 and impure == 2 / 5  # the last point is in a pure, sampled cell
     assert bench.error_cells(cut, np.zeros((0, 3))) == (0.0, 0.0)
+
+
+def test_noise_oracle_is_exact_without_noise_and_grows_with_it():
+    """The noise rows' reference: a box's own surfaces rebuilt on its noisy copy (and refitted
+    on the noisy vertices) describe the clean box exactly at zero noise, and less well
+    at 2% of the diagonal than at 0.5%."""
+    import trimesh
+
+    from csgsynth.geometry.frontend import FrontendOptions
+
+    verts, faces = trimesh.creation.box((2.0, 3.0, 4.0)).vertices, trimesh.creation.box().faces
+    for _ in range(2):
+        verts, faces = trimesh.remesh.subdivide(verts, faces)
+    mesh = trimesh.Trimesh(verts, faces, process=True)
+    fast = FrontendOptions(cell=0.02, surface_spacing=0.01)
+    errors = {level: bench.noise_oracle(mesh, bench.noisy(mesh, level, 0), 100_000, 0, fast)
+              for level in (0.0, 0.005, 0.02)}
+    assert errors[0.0] == {"oracle_clean_surfaces": 0.0, "oracle_refitted": 0.0}
+    for key in ("oracle_clean_surfaces", "oracle_refitted"):
+        assert 0 < errors[0.005][key] < errors[0.02][key] < 0.1

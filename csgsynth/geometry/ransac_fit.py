@@ -459,6 +459,20 @@ def to_surface(kind: str, row: np.ndarray) -> Surface:
     raise InputError(f"unknown primitive kind {kind!r}")
 
 
+def surface_row(surface: Surface) -> np.ndarray:
+    """The parameter row of a :mod:`csgsynth.csg.surfaces` value (inverse of :func:`to_surface`)."""
+    get = {
+        "plane": lambda s: (s.normal, (s.offset,)),
+        "sphere": lambda s: (s.center, (s.radius,)),
+        "cylinder": lambda s: (s.point, s.axis, (s.radius,)),
+        "cone": lambda s: (s.apex, s.axis, (s.half_angle,)),
+        "torus": lambda s: (s.center, s.axis, (s.major_radius, s.minor_radius)),
+    }
+    if surface.kind not in get:
+        raise InputError(f"unknown primitive kind {surface.kind!r}")
+    return np.concatenate([np.asarray(v, dtype=float) for v in get[surface.kind](surface)])
+
+
 __all__ = [
     "MINIMAL_POINTS",
     "PARAM_SIZE",
@@ -472,4 +486,5 @@ __all__ = [
     "size_of",
     "refit",
     "to_surface",
+    "surface_row",
 ]

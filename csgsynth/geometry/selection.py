@@ -43,7 +43,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ..csg.surfaces import Surface
 from .ransac import COMPLEXITY
-from .ransac_fit import residuals, size_of
+from .ransac_fit import residuals, size_of, surface_row
 from .tolerances import Tolerances
 
 # Unassigned facets cost this many times their area fraction (above any feasible label).
@@ -73,17 +73,6 @@ def same_surface(a: Surface, b: Surface, *, diag: float, angle: float = 1.0,
                  offset: float = 0.002, radius: float = 0.01) -> bool:
     """Whether two surfaces are near-identical (see :func:`similarity`)."""
     return bool(similarity([a, b], diag=diag, angle=angle, offset=offset, radius=radius)[0, 1])
-
-
-def _rows(surfaces, kind: str) -> dict:
-    get = {
-        "plane": lambda s: (s.normal, (s.offset,)),
-        "sphere": lambda s: (s.center, (s.radius,)),
-        "cylinder": lambda s: (s.point, s.axis, (s.radius,)),
-        "cone": lambda s: (s.apex, s.axis, (s.half_angle,)),
-        "torus": lambda s: (s.center, s.axis, (s.major_radius, s.minor_radius)),
-    }[kind]
-    return [np.array([np.concatenate([np.asarray(v, dtype=float) for v in get(s)]) for s in surfaces])]
 
 
 def similarity(surfaces, *, diag: float, angle: float = 1.0, offset: float = 0.002,
@@ -121,7 +110,7 @@ def similarity(surfaces, *, diag: float, angle: float = 1.0, offset: float = 0.0
 
     for kind in np.unique(kinds):
         idx = np.flatnonzero(kinds == kind)
-        (row,) = _rows([surfaces[i] for i in idx], str(kind))
+        row = np.array([surface_row(surfaces[i]) for i in idx])
         if kind == "plane":
             c = row[:, :3] @ row[:, :3].T
             d = row[:, 3]
