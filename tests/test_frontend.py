@@ -134,6 +134,21 @@ def test_cli_detect_writes_the_same_problem_for_the_same_seed(tmp_path):
 
 @pytest.mark.benchmark_data
 @pytest.mark.skipif(not DATA.is_dir(), reason="benchmark data missing")
+def test_detected_surfaces_describe_model_056():
+    """056's short round faces are cylinders (they were explained by cones of 0.2 and 0.3
+    degrees, Algorithm 1 then 1.31% off the mesh)."""
+    from csgsynth.geometry.io import load_mesh
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mesh = load_mesh(DATA / "056/csg_high_res.off")
+    result = build_problem(mesh, seed=0)
+    assert "cone" not in result.stats["surfaces"]
+    assert describability_error(result.problem, mesh, n=500_000, seed=1) <= 0.01
+
+
+@pytest.mark.benchmark_data
+@pytest.mark.skipif(not DATA.is_dir(), reason="benchmark data missing")
 def test_ground_truth_surfaces_describe_model_145():
     from csgsynth.csg.scad import read_scad
     from csgsynth.geometry.io import load_mesh

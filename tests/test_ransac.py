@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from csgsynth.csg.surfaces import Cone, Cylinder, Plane, Sphere, Torus
-from csgsynth.geometry.ransac import SampleGraph, inlier_mask, ransac
-from csgsynth.geometry.ransac_fit import FITS, MINIMAL_POINTS, refit, residuals, to_surface
+from csgsynth.geometry.ransac import SampleGraph, _plausible, inlier_mask, ransac
+from csgsynth.geometry.ransac_fit import FITS, MIN_HALF_ANGLE, MINIMAL_POINTS, refit, residuals, to_surface
 from csgsynth.geometry.selection import same_surface
 from csgsynth.geometry.tolerances import Tolerances
 
@@ -83,6 +83,22 @@ def test_minimal_fits_recover_the_surface(kind):
             recovered += 1
     # Exact data: every fit is exact (random configurations are never degenerate here).
     assert recovered == trials
+
+
+def test_cones_narrower_than_the_limit_are_cylinders():
+    """Minimal sets on a 1.5-degree cone give no cone (it is a cylinder to any tolerance
+    over a part's faces), on a 10-degree cone the cone; refits are held to the same
+    limit."""
+    rng = np.random.default_rng(5)
+    for degrees, expect in ((1.5, False), (10.0, True)):
+        truth = Cone((0.0, 0.0, -5.0), (0.0, 0.0, 1.0), math.radians(degrees))
+        pts, nrm = surface_samples(truth, 3, rng)
+        params, valid = FITS["cone"](pts[None], nrm[None])
+        assert bool(valid[0]) is expect
+        if expect:
+            assert abs(params[0, 6] - math.radians(degrees)) < 1e-9
+    rows = np.array([[0, 0, 0, 0, 0, 1, 0.5 * MIN_HALF_ANGLE], [0, 0, 0, 0, 0, 1, 2 * MIN_HALF_ANGLE]])
+    assert _plausible("cone", rows, 1.0, Tolerances()).tolist() == [False, True]
 
 
 def test_a_cavity_torus_is_fitted_from_inward_normals():

@@ -21,7 +21,7 @@ import trimesh
 from ..csg.surfaces import Plane, Surface
 from ..errors import InputError
 from .ransac import Candidate, SampleGraph, ransac
-from .ransac_fit import refit, to_surface
+from .ransac_fit import MIN_HALF_ANGLE, refit, to_surface
 from .sampling import SurfaceSamples, bbox_diagonal, facet_allowance, fitted_normals, sample_surface
 from .auxiliary import surface_faces
 from .selection import group_similar, select
@@ -205,7 +205,10 @@ def _finish(mesh, chosen: list[Candidate], labels: np.ndarray, diag: float, tole
     for cand, faces in zip(chosen, faces_of):
         # Vertices of a tessellation lie on the true surface; centroids do not.
         verts = np.unique(tri[faces].reshape(-1, 3), axis=0)
-        rows.append(refit(cand.kind, cand.params, verts, np.zeros_like(verts)))
+        row = refit(cand.kind, cand.params, verts, np.zeros_like(verts))
+        if cand.kind == "cone" and row[6] < MIN_HALF_ANGLE:
+            row = cand.params  # the refit drifted into a cylinder: keep the candidate's cone
+        rows.append(row)
     surfaces = [to_surface(c.kind, row) for c, row in zip(chosen, rows)]
     group = group_similar(surfaces, diag=diag, tolerances=tolerances)
     keep = np.unique(group)

@@ -23,7 +23,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .ransac_fit import FITS, MINIMAL_POINTS, refit, residuals, size_of
+from .ransac_fit import FITS, MIN_HALF_ANGLE, MINIMAL_POINTS, refit, residuals, size_of
 from .tolerances import KINDS, Tolerances
 
 # Seeds per batch, candidates evaluated on all samples per batch, failed batches to stop.
@@ -133,7 +133,8 @@ def inlier_mask(kind: str, params: np.ndarray, points: np.ndarray, normals: np.n
 
 
 def _plausible(kind: str, params: np.ndarray, diag: float, tolerances: Tolerances) -> np.ndarray:
-    """``(B,) bool``: radii within ``max_radius`` (a huge sphere or cylinder is a plane)."""
+    """``(B,) bool``: radii within ``max_radius`` (a huge sphere or cylinder is a plane),
+    cones no narrower than ``MIN_HALF_ANGLE`` (a narrower one is a cylinder)."""
     limit = tolerances.max_radius * diag
     if kind == "plane":
         return np.ones(params.shape[0], dtype=bool)
@@ -150,6 +151,8 @@ def _plausible(kind: str, params: np.ndarray, diag: float, tolerances: Tolerance
     ok = np.all(np.isfinite(params), axis=1) & (radius <= limit)
     if kind == "torus":
         ok &= ok_shape
+    if kind == "cone":
+        ok &= params[:, 6] >= MIN_HALF_ANGLE  # refits of tessellated cylinders drift towards 0
     if kind in ("sphere", "cylinder", "torus", "cone"):
         ok &= np.linalg.norm(params[:, :3], axis=1) < 10 * limit
     return ok
