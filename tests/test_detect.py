@@ -242,3 +242,18 @@ def test_a_past_deadline_stops_detection_after_the_first_run():
     assert full.stats["runs"] == 3 and cut.stats["runs"] == 1
     assert len(cut.stats["candidates_per_run"]) == 1
     assert kinds(cut) == {"plane": 6}  # one run finds a box's planes
+
+
+def test_a_passed_cutoff_stops_detection_after_its_first_candidate():
+    """``cutoff``: a RANSAC run, the first too, stops at it once it has a candidate (a
+    noisy 2% mesh kept the first run going for minutes)."""
+    import time
+
+    mesh = _subdivided(box((2.0, 3.0, 4.0)), 2)
+    past = time.time() - 1.0
+    cut = detect_surfaces(mesh, seed=0, tolerances=TOL, cutoff=past)
+    assert cut.stats["candidates_per_run"] == [1, 1, 1] and cut.stats["deadline_reached"]
+    both = detect_surfaces(mesh, seed=0, tolerances=TOL, deadline=past, cutoff=past)
+    assert both.stats["candidates_per_run"] == [1] and len(both.surfaces) == 1
+    full = detect_surfaces(mesh, seed=0, tolerances=TOL)
+    assert not full.stats["deadline_reached"] and len(full.surfaces) == 6

@@ -67,7 +67,7 @@ class Detection:
 
 def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = Tolerances(),
                     runs: int = DEFAULT_RUNS, kinds=KINDS, residual: bool = False,
-                    deadline: float | None = None) -> Detection:
+                    deadline: float | None = None, cutoff: float | None = None) -> Detection:
     """Detect the planes, spheres, cylinders, cones and tori that make up ``mesh``.
 
     Parameters
@@ -88,6 +88,10 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
     deadline : float, optional
         ``time.time()`` after which no further RANSAC run starts (the first always
         runs); ``stats["runs"]`` says how many ran. For ``synthesize``'s ``timeout``.
+    cutoff : float, optional
+        ``time.time()`` after which a running RANSAC run, the first too, stops once it
+        has found a candidate (noisy input can keep one going for minutes: 160 at 2%
+        noise, 250 s). ``stats["deadline_reached"]``: either was reached.
 
     Returns
     -------
@@ -146,7 +150,7 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
             break
         found = ransac(samples.points, samples.normals, allowance[samples.faces], diag=diag, tolerances=tolerances, graph=graph,
                        seed=int(child[r + 1]), scale=tolerances.scales[r % len(tolerances.scales)],
-                       run=r, kinds=kinds)
+                       run=r, kinds=kinds, deadline=cutoff)
         per_run.append(len(found))
         pool.extend(found)
     merged = _merge_candidates(pool, diag, tolerances)
@@ -169,6 +173,7 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
         "samples": len(samples),
         "faces": int(len(mesh.faces)),
         "runs": len(per_run),
+        "deadline_reached": any(t is not None and time.time() >= t for t in (deadline, cutoff)),
         "candidates_per_run": per_run,
         "candidates": len(pool),
         "merged_candidates": len(merged),

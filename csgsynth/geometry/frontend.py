@@ -175,13 +175,14 @@ def _as_detection(detection):
     return GivenSurfaces(surfaces)
 
 
-def _run_detector(mesh, seed: int, options: FrontendOptions, deadline: float | None = None):
+def _run_detector(mesh, seed: int, options: FrontendOptions, deadline: float | None = None,
+                  cutoff: float | None = None):
     from .detect import detect_surfaces
     from .tolerances import Tolerances
 
     kwargs = {} if options.detect_runs is None else {"runs": options.detect_runs}
     return detect_surfaces(mesh, seed=seed, tolerances=options.tolerances or Tolerances(),
-                           residual=options.residual_surfaces, deadline=deadline, **kwargs)
+                           residual=options.residual_surfaces, deadline=deadline, cutoff=cutoff, **kwargs)
 
 
 def build_problem(
@@ -192,6 +193,7 @@ def build_problem(
     detection=None,
     progress=None,
     deadline: float | None = None,
+    cutoff: float | None = None,
 ) -> FrontendResult:
     """Run the front end on a closed mesh.
 
@@ -210,6 +212,9 @@ def build_problem(
         ``time.time()`` after which the detector starts no further RANSAC run
         (``stats["ransac_runs"]``); not part of the problem, which stays a function of
         the mesh, the seed and ``options`` whenever the deadline is not reached.
+    cutoff : float, optional
+        ``time.time()`` after which a RANSAC run in progress stops once it has found a
+        candidate (``stats["ransac_deadline_reached"]``), likewise.
 
     Returns
     -------
@@ -236,7 +241,7 @@ def build_problem(
     detection = _as_detection(detection)
     if detection is None:
         report("detect", f"detecting surfaces on {len(mesh.faces)} faces")
-        detection = _run_detector(mesh, seed, options, deadline)
+        detection = _run_detector(mesh, seed, options, deadline, cutoff)
     detected = tuple(detection.surfaces)
     face_labels = getattr(detection, "face_labels", None)
     patches = surface_faces(detected, mesh, tol=options.on_surface_tol * diag, face_labels=face_labels)
@@ -323,6 +328,7 @@ def build_problem(
         "detected_surfaces": len(detected),
         "residual_surfaces": int(detector_stats.get("residual_surfaces", 0)),
         "ransac_runs": int(detector_stats.get("runs", 0)),
+        "ransac_deadline_reached": bool(detector_stats.get("deadline_reached", False)),
         "auxiliary_planes": len(aux),
         "solids": {k: int(v) for k, v in sorted(Counter(s.kind for s in solids).items())},
         "samples": int(len(samples.points)),

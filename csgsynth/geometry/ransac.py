@@ -16,6 +16,7 @@ different scales and pools the candidates for the selection step.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -207,7 +208,8 @@ class _CellIndex:
 
 
 def ransac(points: np.ndarray, normals: np.ndarray, allowance: np.ndarray, *, diag: float, tolerances: Tolerances,
-           graph: SampleGraph, seed, scale: float, run: int = 0, kinds=KINDS) -> list[Candidate]:
+           graph: SampleGraph, seed, scale: float, run: int = 0, kinds=KINDS,
+           deadline: float | None = None) -> list[Candidate]:
     """One efficient-RANSAC run on surface samples.
 
     Parameters
@@ -227,6 +229,9 @@ def ransac(points: np.ndarray, normals: np.ndarray, allowance: np.ndarray, *, di
     run : int
         Stored in the candidates.
     kinds : sequence of str
+    deadline : float, optional
+        ``time.time()`` after which the run stops once it has found a candidate (noisy
+        input can keep a run going for minutes: 160 at 2% noise, 250 s).
 
     Returns
     -------
@@ -245,6 +250,8 @@ def ransac(points: np.ndarray, normals: np.ndarray, allowance: np.ndarray, *, di
     noise = tolerances.noise
     fails = 0
     while fails < _PATIENCE:
+        if deadline is not None and found and time.time() >= deadline:
+            break
         rem_idx = np.flatnonzero(remaining)
         if rem_idx.size < tolerances.min_points:
             break

@@ -86,9 +86,10 @@ class Result:
                          + (f" and {len(fell) - 10} more (all in the report's segments)" if len(fell) > 10 else ""))
         from ..geometry.detect import DEFAULT_RUNS
 
-        runs = (self.info.get("frontend") or {}).get("ransac_runs")
-        if runs and runs < DEFAULT_RUNS:
-            lines.append(f"detection stopped after {runs} of {DEFAULT_RUNS} RANSAC runs at its share of the time limit")
+        front = self.info.get("frontend") or {}
+        runs = front.get("ransac_runs")
+        if runs and (runs < DEFAULT_RUNS or front.get("ransac_deadline_reached")):
+            lines.append(f"detection stopped at its share of the time limit, in RANSAC run {runs} of {DEFAULT_RUNS}")
         lines.append("time  " + "  ".join(f"{k} {v:.2f}s" for k, v in timing.items()))
         return "\n".join(lines)
 

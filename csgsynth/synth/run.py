@@ -51,13 +51,18 @@ REPASS_ROUNDS = 2
 # Share of ``timeout`` after which the detector starts no further RANSAC run (of its
 # three; 139 with --timeout 5 spent 12 s in the front end with all three).
 FRONTEND_SHARE = 0.25
+# Share of ``timeout`` after which a RANSAC run in progress, the first too, stops (noisy
+# meshes kept the first run going for minutes: robustness.py's 2% rows took 90 to 250 s
+# at --timeout 60).
+FRONTEND_CUTOFF_SHARE = 0.5
 # Term merging on the kept tree: at most this many seconds (within ``timeout``), and
 # none when less than MERGE_MIN_TIME is left. 096 took 8 s for its two merges.
 MERGE_TIME = 12.0
 MERGE_MIN_TIME = 0.5
 
 
-def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, deadline: float | None = None):
+def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, deadline: float | None = None,
+               cutoff: float | None = None):
     """``(problem, mesh or None, front-end timings, front-end stats)`` for any accepted model.
 
     Parameters
@@ -102,7 +107,7 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
     from ..geometry.frontend import FrontendOptions, build_problem
 
     front = build_problem(mesh, seed=seed, options=frontend_options or FrontendOptions(), progress=progress,
-                          deadline=deadline)
+                          deadline=deadline, cutoff=cutoff)
     return front.problem, mesh, dict(front.timings), dict(front.stats)
 
 
@@ -225,10 +230,12 @@ def synthesize(
     for name, value in (("attempt_conflicts", attempt_conflicts), ("size_conflicts", size_conflicts)):
         if value is not None and value < 1:
             raise InputError(f"{name} must be a positive number of conflicts, got {value}")
-    # The detector starts no further RANSAC run after FRONTEND_SHARE of the timeout.
+    # The detector starts no further RANSAC run after FRONTEND_SHARE of the timeout and
+    # stops the one in progress at FRONTEND_CUTOFF_SHARE.
     front_deadline = None if timeout is None else wall_start + FRONTEND_SHARE * timeout
+    front_cutoff = None if timeout is None else wall_start + FRONTEND_CUTOFF_SHARE * timeout
     problem, mesh, timing, stats = load_input(model, seed=seed, frontend_options=frontend_options, progress=report,
-                                              deadline=front_deadline)
+                                              deadline=front_deadline, cutoff=front_cutoff)
     timing = {k: float(v) for k, v in timing.items() if k != "total"}
     # Keep 40% of the budget (at most 60 s) for simplification and the optimization pass:
     # on big models the pass gains more per second than CEGIS (model 068: 2617 -> 1355
