@@ -167,6 +167,6 @@ def test_a_five_second_timeout_on_the_largest_model_gives_a_valid_tree_and_says_
     assert result.metrics["valid"] and result.metrics["cit_errors"] == 0
     assert result.info["frontend"]["ransac_runs"] == 1  # no second RANSAC run after 1.25 s
     summary = result.summary()
-    assert "1 of 3 RANSAC runs" in summary
+    assert "in RANSAC run 1 of 3" in summary
     fell = [r for r in result.segments if r.status == "fallback"]
     assert result.metrics["timed_out"] and fell and "Algorithm 1" in summary
