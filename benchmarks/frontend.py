@@ -181,17 +181,20 @@ def noisy(mesh, level: float, seed: int):
     return out
 
 
-def noise_oracle(mesh, noisy_mesh, mc: int, seed: int, options) -> dict:
-    """What a perfect detector could reach on ``noisy_mesh`` (``mesh`` with its vertices
-    moved): Algorithm 1's error against the clean ``mesh`` when the problem is built on
-    the noisy mesh from (a) the clean mesh's own detected surfaces, so that only the
-    noisy inside/outside labels differ, and (b) those surfaces refitted by least squares
-    on the noisy vertices of the facets the clean detection gave each (a detector that
-    assigns every facet right and fits as well as the vertices allow)."""
+def noise_oracle(mesh, noisy_mesh, mc: int, seed: int, options, clean=None) -> dict:
+    """A reference for a detector on ``noisy_mesh`` (``mesh`` with its vertices moved):
+    Algorithm 1's error against the clean ``mesh`` when the problem is built on the
+    noisy mesh from (a) the clean mesh's own detected surfaces, so that only the noisy
+    inside/outside labels differ, and (b) those surfaces refitted by least squares on
+    the noisy vertices of the facets the clean detection gave each. Not a bound: fewer,
+    larger cells can average the label noise better (011 at 1%).
+
+    ``clean``: ``detect_surfaces(mesh, seed=seed)``, when the caller has it already.
+    """
     from csgsynth.geometry.detect import detect_surfaces
     from csgsynth.geometry.ransac_fit import refit, surface_row, to_surface
 
-    clean = detect_surfaces(mesh, seed=seed)
+    clean = detect_surfaces(mesh, seed=seed) if clean is None else clean
     faces = np.asarray(noisy_mesh.faces)
     vertices = np.asarray(noisy_mesh.vertices, float)
     refitted = []
@@ -280,18 +283,21 @@ def main(argv=None) -> int:
         if model in results["remesh"]:
             continue
         mesh = read_mesh(data / model / "csg_high_res.off")
+        # The clean mesh's problem: its detection is the noise rows' reference, its
+        # detected surfaces the remeshed row's.
+        base = build_problem(mesh, seed=args.seed, options=options)
+        clean = base.detection
         for level in args.levels:
             noisy_mesh = noisy(mesh, level, args.seed)
             opts = replace(options, tolerances=Tolerances(noise=level))
             result = build_problem(noisy_mesh, seed=args.seed, options=opts)
             entry = row(noisy_mesh, result, args.mc, args.seed, reference_mesh=mesh)
-            entry.update(noise_oracle(mesh, noisy_mesh, args.mc, args.seed, options))
+            entry.update(noise_oracle(mesh, noisy_mesh, args.mc, args.seed, options, clean=clean))
             results["noise"][f"{model}@{level}"] = entry
             print(format_row(f"{model} noise {100 * level:g}%", entry) + oracle_note(entry), flush=True)
         fine = mesh.subdivide()
         result = build_problem(fine, seed=args.seed, options=options)
         entry = row(fine, result, args.mc, args.seed, reference_mesh=mesh)
-        base = build_problem(mesh, seed=args.seed, options=options)
         diag = diagonal(mesh)
         detected_base = base.problem.surfaces[: base.stats["detected_surfaces"]]
         detected_fine = result.problem.surfaces[: result.stats["detected_surfaces"]]
