@@ -152,6 +152,13 @@ def reconstruct_surface(points, normals=None, *, neighbours: int = 30, depth: in
     return mesh
 
 
+def scan_surface(points, normals=None, *, depth: int = 8, progress=None):
+    """:func:`reconstruct_surface` of checked ``points``, announced on ``progress``."""
+    pts = check_points(points)
+    (progress or (lambda stage, message: None))("reconstruct", f"Poisson reconstruction of {len(pts)} points")
+    return reconstruct_surface(pts, normals, depth=depth)
+
+
 def scan_options(options=None):
     """``options`` (default ``FrontendOptions()``) for a Poisson surface: unless they
     give tolerances, those of a mesh with :data:`RECONSTRUCTION_NOISE` vertex noise."""
@@ -180,9 +187,7 @@ def build_problem_from_points(points, normals=None, *, seed: int = 0, options=No
     """
     from .frontend import build_problem
 
-    report = progress or (lambda stage, message: None)
-    report("reconstruct", f"Poisson reconstruction of {len(np.asarray(points))} points")
-    mesh = reconstruct_surface(points, normals, depth=depth)
+    mesh = scan_surface(points, normals, depth=depth, progress=progress)
     options = scan_options(options)
     result = build_problem(mesh, seed=seed, options=options, progress=progress)
     result.stats["reconstruction_faces"] = int(len(mesh.faces))
@@ -200,6 +205,7 @@ __all__ = [
     "read_point_cloud",
     "check_points",
     "reconstruct_surface",
+    "scan_surface",
     "scan_options",
     "build_problem_from_points",
 ]

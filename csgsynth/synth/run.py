@@ -88,13 +88,9 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
         from ..geometry.pointcloud import is_point_cloud_file
 
         if is_point_cloud_file(path):
-            from ..geometry.pointcloud import check_points, read_point_cloud, reconstruct_surface, scan_options
+            from ..geometry.pointcloud import read_point_cloud, scan_options, scan_surface
 
-            points, normals = read_point_cloud(path)
-            points = check_points(points)
-            report = progress or (lambda stage, message: None)
-            report("reconstruct", f"Poisson reconstruction of {len(points)} points")
-            mesh = reconstruct_surface(points, normals)
+            mesh = scan_surface(*read_point_cloud(path), progress=progress)
             frontend_options = scan_options(frontend_options)
         else:
             from ..geometry.io import load_model
