@@ -52,8 +52,8 @@ REPASS_ROUNDS = 2
 # three; 139 with --timeout 5 spent 12 s in the front end with all three).
 FRONTEND_SHARE = 0.25
 # Share of ``timeout`` after which a RANSAC run in progress, the first too, stops (noisy
-# meshes kept the first run going for minutes: robustness.py's 2% rows took 90 to 250 s
-# at --timeout 60).
+# meshes kept the first run going for minutes: robustness.py's 2% rows took up to 251 s
+# at --timeout 60, and 160 at 2% spent 262 s in detection in the front-end benchmark).
 FRONTEND_CUTOFF_SHARE = 0.5
 # Term merging on the kept tree: at most this many seconds (within ``timeout``), and
 # none when less than MERGE_MIN_TIME is left. 096 took 8 s for its two merges.
