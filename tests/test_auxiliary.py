@@ -103,3 +103,33 @@ def test_support_offsets_find_the_faces_of_a_noisy_box():
     assert min(abs(o + 2.0) for o in offsets) < 0.05 and min(abs(o - 2.0) for o in offsets) < 0.05
     assert all(abs(abs(o) - 2.0) < 0.1 for o in offsets)
     assert box.faces.shape == (12, 3)
+
+
+def _corner_case(n=4000, seed=0):
+    """One group whose inside is the corner x < 0.5, y < 0.5: a single plane x = 0.5 (or
+    y = 0.5) leaves as many samples misclassified as before (a quarter either way); only
+    the two together split the corner off."""
+    points = np.random.default_rng(seed).uniform(0.0, 1.0, (n, 3))
+    labels = (points[:, 0] < 0.5) & (points[:, 1] < 0.5)
+    candidates = [Plane((1.0, 0.0, 0.0), 0.5), Plane((0.0, 1.0, 0.0), 0.5), Plane((1.0, 0.0, 0.0), 0.3),
+                  Plane((0.0, 1.0, 0.0), 0.8), Plane((0.0, 0.0, 1.0), 0.5), Plane((1.0, 0.0, 0.0), 0.7)]
+    return candidates, np.zeros(n, dtype=int), points, labels
+
+
+def test_two_planes_that_only_help_together_are_added_as_a_pair():
+    from csgsynth.geometry.auxiliary import select_by_impurity
+
+    candidates, groups, points, labels = _corner_case()
+    kwargs = dict(max_planes=8, min_gain=4, max_memory=1 << 24, seed=0)
+    # Singles gain nothing here (brute force over the candidates) ...
+    before = misclassified(groups, labels)
+    signs = sign_matrix(candidates, points)
+    singles = [before - misclassified(group_signs(np.c_[groups, signs[:, [i]]])[1], labels) for i in range(len(candidates))]
+    assert max(singles) < 4
+    assert select_by_impurity(candidates, groups, points, labels, pair_pool=0, **kwargs) == []
+    # ... and the pair found is the best of all pairs (brute force), leaving no sample misclassified.
+    chosen = select_by_impurity(candidates, groups, points, labels, **kwargs)
+    assert sorted(chosen[:2]) == [0, 1]
+    best = min(misclassified(group_signs(signs[:, [i, j]])[1], labels)
+               for i in range(len(candidates)) for j in range(i + 1, len(candidates)))
+    assert best == 0 == misclassified(group_signs(signs[:, chosen])[1], labels)

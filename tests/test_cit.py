@@ -133,3 +133,28 @@ def test_match_signs_finds_each_rows_table_row_or_minus_one():
         assert index == (hits[0] if len(hits) else -1)
     assert (got[1::7] == rows[1::7]).all()
     assert (match_signs(table[:0], signs) == -1).all()
+
+
+def test_unseen_cell_samples_find_a_thin_cell_the_first_samples_missed():
+    """A slab 10^-3 thick between two planes: a coarse sampling that misses it has no CIT
+    for it; the refinement rounds return points in it (and only in cells not seen)."""
+    from csgsynth.geometry.cit import sign_keys, unseen_cell_samples
+
+    surfaces = [Plane((1.0, 0.0, 0.0), 0.5), Plane((-1.0, 0.0, 0.0), -0.501), Plane((0.0, 1.0, 0.0), 0.5)]
+    bbox = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
+    coarse = np.random.default_rng(0).uniform(0.0, 1.0, (2000, 3))
+    coarse = coarse[(coarse[:, 0] < 0.5) | (coarse[:, 0] > 0.501)]
+    signs = sign_matrix(surfaces, coarse)
+    points, new_signs = unseen_cell_samples(surfaces, signs, bbox, count=20_000, rounds=4, min_share=1e-4, seed=3)
+    assert len(points) > 0
+    assert np.all((points[:, 0] > 0.5) & (points[:, 0] <= 0.501))  # only the slab was unseen
+    assert np.array_equal(new_signs, sign_matrix(surfaces, points))
+    assert not np.isin(sign_keys(new_signs), sign_keys(signs)).any()
+    # Both halves of the slab (y below and above 0.5) are found.
+    assert len(np.unique(sign_keys(new_signs))) == 2
+    # Nothing is unseen once the slab is sampled: one round, nothing returned.
+    again, _ = unseen_cell_samples(surfaces, np.concatenate([signs, new_signs]), bbox, count=20_000, rounds=4,
+                                   min_share=1e-4, seed=4)
+    assert len(again) == 0
+    same = unseen_cell_samples(surfaces, signs, bbox, count=20_000, rounds=4, min_share=1e-4, seed=3)[0]
+    assert np.array_equal(same, points)

@@ -16,7 +16,9 @@ at *anchors* and made parallel to the *directions* of the detected surfaces:
 
 A candidate is added only if it lowers the CIT impurity: greedily, the candidate that
 most reduces the number of samples disagreeing with their CIT's majority label is
-added, until no candidate removes at least ``min_gain`` samples.
+added, until no candidate removes at least ``min_gain`` samples; then the best pair
+of candidates is added if together they remove ``2 * min_gain`` (a cell that only two
+planes at once split off), and the greedy goes on.
 """
 
 from __future__ import annotations
@@ -255,6 +257,7 @@ def select_by_impurity(
     max_memory: int,
     seed: int,
     max_rows: int = 20_000,
+    pair_pool: int = 48,
 ) -> list[int]:
     """Greedy choice of candidate planes that split impure CITs into pure ones.
 
@@ -274,6 +277,10 @@ def select_by_impurity(
         Seeds the subsample of impure samples when there are more than fit.
     max_rows : int
         Most impure samples used to score the candidates.
+    pair_pool : int
+        When no single candidate gains ``min_gain``, pairs among this many candidates
+        (those cutting most impure samples) are tried; the best pair is added if it
+        gains ``2 * min_gain``. 0 turns pairs off.
 
     Returns
     -------
@@ -316,13 +323,67 @@ def select_by_impurity(
         after = (np.minimum(pos1, tot1 - pos1) + np.minimum(pos0, tot0 - pos0)).sum(axis=0)
         gain = np.where(available, current - after, -np.inf)
         best = int(np.argmax(gain))
-        if gain[best] < min_gain:
-            break
-        chosen.append(best)
-        available[best] = False
-        _, sub_groups = np.unique(sub_groups * 2 + cand_signs[:, best], return_inverse=True)
-        sub_groups = sub_groups.ravel()
+        if gain[best] >= min_gain:
+            picks = [best]
+        else:
+            # No single plane helps: a cell may need two at once (a corner cell beside
+            # a cylinder tangent to two planes shares its sign vector with the far
+            # side of both; only the two planes through the axis together split it).
+            pair = _best_pair(cand_signs, local, sub_labels, tot, pos, available, pair_pool)
+            if pair is None or pair[2] < 2 * min_gain or len(chosen) + 2 > max_planes:
+                break
+            picks = [pair[0], pair[1]]
+        for pick in picks:
+            chosen.append(pick)
+            available[pick] = False
+            _, sub_groups = np.unique(sub_groups * 2 + cand_signs[:, pick], return_inverse=True)
+            sub_groups = sub_groups.ravel()
     return chosen
+
+
+def _best_pair(cand_signs, local, labels, tot, pos, available, pool: int):
+    """The two candidates that together most lower the misclassified count.
+
+    Only the ``pool`` available candidates of largest Gini gain over the impure groups
+    are paired: a plane that lowers no misclassified count by itself can still make
+    a group purer (a corner's far side becomes one pure cell), and one that cuts no
+    impure group cannot help.
+
+    Returns
+    -------
+    (i, j, gain) or None
+    """
+    if pool < 2 or not available.any():
+        return None
+
+    def gini(p, t):
+        return np.divide(2.0 * p * (t - p), t, out=np.zeros_like(p, dtype=float), where=t > 0)
+
+    tot1 = _group_sums(cand_signs, local, len(tot)).astype(float)
+    pos1 = _group_sums(cand_signs[labels], local[labels], len(tot)).astype(float)
+    t, p = tot[:, None].astype(float), pos[:, None].astype(float)
+    score = (gini(p, t) - gini(pos1, tot1) - gini(p - pos1, t - tot1)).sum(axis=0)
+    score = np.where(available, score, -1.0)
+    top = np.argsort(-score, kind="stable")[:pool]
+    top = top[score[top] > 1e-9]
+    if len(top) < 2:
+        return None
+    current = float(np.minimum(pos, tot - pos).sum())
+    best = None
+    sub = cand_signs[:, top]
+    for a in range(len(top) - 1):
+        keys = local * 2 + sub[:, a]
+        m = 2 * len(tot)
+        t = np.bincount(keys, minlength=m)
+        p = np.bincount(keys, weights=labels.astype(float), minlength=m)
+        t1 = _group_sums(sub[:, a + 1:], keys, m)
+        p1 = _group_sums(sub[labels][:, a + 1:], keys[labels], m)
+        after = (np.minimum(p1, t1 - p1) + np.minimum(p[:, None] - p1, (t - p)[:, None] - (t1 - p1))).sum(axis=0)
+        gains = current - after
+        b = int(np.argmax(gains))
+        if best is None or gains[b] > best[2]:
+            best = (int(top[a]), int(top[a + 1 + b]), float(gains[b]))
+    return best
 
 
 def auxiliary_planes(

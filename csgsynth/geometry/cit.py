@@ -302,6 +302,67 @@ def volume_samples(
     return VolumeSamples(points=points, labels=labels, uniform=uniform, bbox=bbox)
 
 
+def unseen_cell_samples(
+    surfaces,
+    signs: np.ndarray,
+    bbox,
+    *,
+    count: int,
+    rounds: int,
+    min_share: float,
+    seed,
+    max_memory: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Uniform samples of the box in cells (sign vectors) that ``signs`` has not got.
+
+    The arrangement of many surfaces has cells smaller than the sampling's resolution;
+    a cell no sample reached is in no CIT, so no tree is asked to classify it (and
+    Algorithm 1 leaves it out). Each round draws ``count`` uniform points, computes
+    their sign vectors only (no inside test) and keeps those in cells not seen yet;
+    rounds stop once a round's new-cell share (an estimate of the unsampled volume
+    fraction) is below ``min_share``, or after ``rounds``.
+
+    Parameters
+    ----------
+    surfaces : sequence of Surface, length k
+    signs : (n, k) bool
+        Sign vectors already sampled.
+    bbox : (2, 3) float
+    count, rounds : int
+    min_share : float
+    seed : int or sequence of int
+        Seeds ``numpy.random.default_rng``.
+    max_memory : int, optional
+        As in :func:`sign_matrix`.
+
+    Returns
+    -------
+    points : (p, 3) float
+    signs : (p, k) bool
+        The new samples and their sign vectors, in the order drawn.
+    """
+    surfaces = list(surfaces)
+    box = np.asarray(bbox, dtype=float)
+    rng = np.random.default_rng(seed)
+    k = len(surfaces)
+    table = np.asarray(signs, dtype=bool)[group_signs(np.asarray(signs, dtype=bool))[0]] if len(signs) else np.zeros((0, k), bool)
+    found_points, found_signs = [np.zeros((0, 3))], [np.zeros((0, k), dtype=bool)]
+    for _ in range(max(int(rounds), 0)):
+        if count <= 0:
+            break
+        pts = box[0] + rng.random((int(count), 3)) * (box[1] - box[0])
+        s = sign_matrix(surfaces, pts, max_memory=max_memory)
+        new = match_signs(table, s) < 0 if len(table) else np.ones(len(pts), dtype=bool)
+        if new.any():
+            found_points.append(pts[new])
+            found_signs.append(s[new])
+            both = np.concatenate([table, s[new]])
+            table = both[group_signs(both)[0]]
+        if new.mean() < min_share:
+            break
+    return np.concatenate(found_points), np.concatenate(found_signs)
+
+
 def impure_volume_fraction(cits: Cits, uniform: np.ndarray, threshold: float = 0.0) -> float:
     """Fraction of the box volume in impure CITs, measured with the uniform samples.
 
@@ -332,5 +393,6 @@ __all__ = [
     "stratified_box_samples",
     "near_surface_samples",
     "volume_samples",
+    "unseen_cell_samples",
     "impure_volume_fraction",
 ]

@@ -35,13 +35,16 @@ from ..csg.surfaces import Surface
 from ..errors import InputError
 from ..problem import Problem
 from .auxiliary import auxiliary_planes, surface_faces
-from .cit import cits_from_samples, impure_volume_fraction, sign_matrix, volume_samples
+from .cit import VolumeSamples, cits_from_samples, impure_volume_fraction, sign_matrix, unseen_cell_samples, volume_samples
 from .labels import label_points
 from .regularize import regularize
 from .segment import segment_positive_cits
 from .solids import solid_candidates
 
-FRONTEND_VERSION = 2
+FRONTEND_VERSION = 3
+# Seed stream of the unseen-cell rounds (apart from the sampling's and from the
+# Monte Carlo checks', which draw from the bare seed).
+REFINE_STREAM = 11
 
 # Bytes of detector state per mesh face (RANSAC's per-face arrays, the face graph of
 # the selection, the patch lists), a bound rather than a measurement: the largest
@@ -98,6 +101,12 @@ class FrontendOptions:
         Off by default: they are visible surfaces (160's cross holes, 162's pin ring),
         but at the default sampling they make no CIT purer, and as literals and cuts
         they cost synthesis (067: 17 -> 25 nodes, 068: 330 -> 365, 039: 157 -> 163).
+    refine_rounds, refine_min_share : int, float
+        After the auxiliary planes, up to ``refine_rounds`` rounds of as many uniform
+        points as the box samples look for cells of the arrangement no sample reached
+        (:func:`.cit.unseen_cell_samples`); those points are labelled and added (not
+        as volume-uniform samples). Rounds stop when a round finds new cells in less
+        than ``refine_min_share`` of its points. 0 rounds turns it off.
     """
 
     margin: float = 0.02
@@ -117,6 +126,8 @@ class FrontendOptions:
     tolerances: object | None = None
     detect_runs: int | None = None
     residual_surfaces: bool = False
+    refine_rounds: int = 4
+    refine_min_share: float = 1e-4
 
 
 @dataclass(frozen=True, eq=False)
@@ -285,6 +296,19 @@ def build_problem(
     report("cit", f"CITs over {len(surfaces)} surfaces")
     signs = np.hstack([detected_signs, sign_matrix(aux, samples.points, max_memory=options.max_memory)])
     del detected_signs
+    if options.refine_rounds > 0:
+        extra, extra_signs = unseen_cell_samples(
+            surfaces, signs, samples.bbox, count=int(samples.uniform.sum()), rounds=options.refine_rounds,
+            min_share=options.refine_min_share, seed=[int(seed), REFINE_STREAM], max_memory=options.max_memory)
+        if len(extra):
+            report("cit", f"{len(extra)} samples in cells the first samples missed")
+            samples = VolumeSamples(
+                points=np.concatenate([samples.points, extra]),
+                labels=np.concatenate([samples.labels, np.asarray(label_points(mesh, extra), dtype=bool)]),
+                uniform=np.concatenate([samples.uniform, np.zeros(len(extra), dtype=bool)]),
+                bbox=samples.bbox,
+            )
+            signs = np.concatenate([signs, extra_signs])
     cits = cits_from_samples(surfaces, samples.points, samples.labels, signs=signs)
     del signs
     lap("cit")
