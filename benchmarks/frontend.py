@@ -53,6 +53,7 @@ ROUND_KINDS = ("sphere", "cylinder", "cone", "torus")
 GT_TOL = 1e-3
 GT_MIN_AREA = 1e-6
 GT_PLANE_ANGLE = 1.0  # degrees
+REFINE_ROUNDS = 4  # the describability check's rounds of sampling for unseen cells
 
 
 def diagonal(mesh) -> float:
@@ -161,6 +162,15 @@ def ground_truth(model_dir: Path, mesh, problem) -> dict:
     # 6 to 24 degrees off) for faces on that plane.
     round_patches = surface_faces(truth, mesh, tol=GT_TOL * diag)
     plane_patches = surface_faces(truth, mesh, tol=GT_TOL * diag, angle=math.radians(GT_PLANE_ANGLE))
+    # A facet on a round surface of the csg.scad (its vertices on it, its normal
+    # following it) is that surface's even where a plane tangent to it passes within
+    # GT_TOL (153: strips of fillet-cylinder facets beside the planes they round off,
+    # whose solid touches those planes along a line only).
+    on_round = np.zeros(len(mesh.faces), dtype=bool)
+    for s, r in zip(truth, round_patches):
+        if not isinstance(s, Plane):
+            on_round[r] = True
+    plane_patches = [p[~on_round[p]] for p in plane_patches]
     patches = [p if isinstance(s, Plane) else r for s, p, r in zip(truth, plane_patches, round_patches)]
     area = np.asarray(mesh.area_faces)
     bounding = [s for s, p in zip(truth, patches) if len(p) and area[p].sum() > GT_MIN_AREA * area.sum()]
@@ -265,6 +275,12 @@ def main(argv=None) -> int:
             print(f"{model}: {results['errors'][model]}", flush=True)
             continue
         entry = row(mesh, result, args.mc, args.seed)
+        # Algorithm 1 again once the cells no sample reached are sampled (the same
+        # surfaces, refine_rounds on; off in the problem synthesis gets, see README).
+        refined = build_problem(mesh, seed=args.seed, options=replace(options, refine_rounds=REFINE_ROUNDS),
+                                detection=result.detection)
+        entry["refined"] = {"cits": refined.stats["cits"], "added_samples": refined.stats["samples"] - result.stats["samples"],
+                            **describability(refined.problem, mesh, args.mc, args.seed + 1)}
         if (data / model / "csg.scad").exists():
             entry.update(ground_truth(data / model, mesh, result.problem))
             # Again with the detector's residual pass (off by default), which fits the
@@ -318,7 +334,7 @@ def main(argv=None) -> int:
 HEADER = (
     f"{'model':<18}{'faces':>6} {'pl':>4}{'sp':>3}{'cy':>4}{'co':>3}{'to':>3}{'aux':>4}{'sol':>5}"
     f"{'CITs':>7}{'pos':>6}{'impV%':>7}{'seg':>5}{'err%':>7}{'rnd%':>5}"
-    f"{'det':>6}{'samp':>6}{'aux':>6}{'cit':>6}{'sol':>6}{'seg':>6}{'tot':>7}  GT unmatched"
+    f"{'det':>6}{'samp':>6}{'aux':>6}{'cit':>6}{'sol':>6}{'seg':>6}{'tot':>7}{'err%r':>7}  GT unmatched"
 )
 
 
@@ -334,7 +350,8 @@ def format_row(name: str, e: dict) -> str:
         f"{s['cits']:>7}{s['positive_cits']:>6}{100 * s['impure_volume_fraction']:>7.2f}{s['segments']:>5}"
         f"{100 * e['rel_volume_error']:>7.3f}{100 * e['error_near_round_fraction']:>5.0f}"
         f"{t['detect']:>6.1f}{t['sample']:>6.1f}{t['auxiliary']:>6.1f}{t['cit']:>6.1f}{t['solids']:>6.1f}"
-        f"{t['segment']:>6.1f}{t['total']:>7.1f}{gt}"
+        f"{t['segment']:>6.1f}{t['total']:>7.1f}"
+        + (f"{100 * e['refined']['rel_volume_error']:>7.3f}" if "refined" in e else f"{'':>7}") + gt
     )
 
 
@@ -366,6 +383,12 @@ def summary(results: dict) -> str:
         )
         lines.append(f"describability error > 1%: {over or 'none'}")
         lines += [f"  {k}: of its error {v}" for k, v in split.items()]
+        refined = {k: v["refined"]["rel_volume_error"] for k, v in models.items() if "refined" in v}
+        if refined:
+            over_r = {k: round(100 * v, 3) for k, v in refined.items() if v > 0.01}
+            lines.append(f"with the unseen cells sampled (err%r, refine_rounds={REFINE_ROUNDS}): > 1%: {over_r or 'none'}"
+                         + "".join(f"; {k} {100 * models[k]['error_near_round_fraction']:.0f}% near round surfaces"
+                                   for k in over_r if k in models))
         gt = {k: v["gt_unmatched"] for k, v in models.items() if "gt_unmatched" in v}
         for k, missing in gt.items():
             for s in missing:

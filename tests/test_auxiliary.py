@@ -120,13 +120,17 @@ def test_two_planes_that_only_help_together_are_added_as_a_pair():
     from csgsynth.geometry.auxiliary import select_by_impurity
 
     candidates, groups, points, labels = _corner_case()
-    kwargs = dict(max_planes=8, min_gain=4, max_memory=1 << 24, seed=0)
+    kwargs = dict(max_planes=8, min_gain=4, max_memory=1 << 24, seed=0, uniform=np.ones(len(points), dtype=bool))
     # Singles gain nothing here (brute force over the candidates) ...
     before = misclassified(groups, labels)
     signs = sign_matrix(candidates, points)
     singles = [before - misclassified(group_signs(np.c_[groups, signs[:, [i]]])[1], labels) for i in range(len(candidates))]
     assert max(singles) < 4
     assert select_by_impurity(candidates, groups, points, labels, pair_pool=0, **kwargs) == []
+    # A pair must also correct pair_min_volume of the solid (here all of its 25% share
+    # of the box is misclassified before: correcting it is 100% of the solid's volume).
+    assert select_by_impurity(candidates, groups, points, labels, pair_min_volume=1.01, **kwargs) == []
+    assert select_by_impurity(candidates, groups, points, labels, pair_min_volume=0.99, **kwargs)[:2] in ([0, 1], [1, 0])
     # ... and the pair found is the best of all pairs (brute force), leaving no sample misclassified.
     chosen = select_by_impurity(candidates, groups, points, labels, **kwargs)
     assert sorted(chosen[:2]) == [0, 1]

@@ -258,6 +258,8 @@ def select_by_impurity(
     seed: int,
     max_rows: int = 20_000,
     pair_pool: int = 48,
+    uniform: np.ndarray | None = None,
+    pair_min_volume: float = 0.002,
 ) -> list[int]:
     """Greedy choice of candidate planes that split impure CITs into pure ones.
 
@@ -279,8 +281,17 @@ def select_by_impurity(
         Most impure samples used to score the candidates.
     pair_pool : int
         When no single candidate gains ``min_gain``, pairs among this many candidates
-        (those cutting most impure samples) are tried; the best pair is added if it
-        gains ``2 * min_gain``. 0 turns pairs off.
+        (those of largest Gini gain) are tried; the best pair is added if it gains
+        ``2 * min_gain`` samples and corrects at least ``pair_min_volume`` of the
+        solid's volume. 0 turns pairs off.
+    uniform : (n,) bool, optional
+        Which samples are volume-uniform (the rest, e.g. near-surface samples, are
+        denser and say nothing of volume); without it no pair is added.
+    pair_min_volume : float
+        Fraction of the solid's volume (its uniform inside samples) a pair must
+        correct: two more planes cost the trees literals (041's pair corrected 0.08%
+        of its volume for 6 more nodes, 081's 0.07% for 18) where 107's four corner
+        cells, 0.8% of its volume, need them.
 
     Returns
     -------
@@ -298,6 +309,16 @@ def select_by_impurity(
         rows = np.sort(np.random.default_rng(seed).choice(rows, cap, replace=False))
     if not len(rows):
         return []
+    # The volume unit of a pair's correction: uniform inside samples, scaled to the subsample.
+    if uniform is None:
+        pair_pool = 0
+        sub_uniform = np.zeros(len(rows), dtype=bool)
+        unit = 1.0
+    else:
+        uniform = np.asarray(uniform, dtype=bool)
+        sub_uniform = uniform[rows]
+        impure_rows = np.count_nonzero((np.minimum(positive, total - positive) > 0)[groups])
+        unit = max(float(np.count_nonzero(uniform & labels)), 1.0) * len(rows) / max(impure_rows, 1)
     cand_signs = sign_matrix(candidates, points[rows], max_memory=max_memory).astype(np.uint8)
     sub_labels = labels[rows]
     sub_groups = groups[rows]
@@ -314,6 +335,7 @@ def select_by_impurity(
             break
         if not keep.all():
             cand_signs, sub_labels, sub_groups = cand_signs[keep], sub_labels[keep], sub_groups[keep]
+            sub_uniform = sub_uniform[keep]
             continue
         tot1 = _group_sums(cand_signs, local, len(tot))
         pos1 = _group_sums(cand_signs[sub_labels], local[sub_labels], len(tot))
@@ -332,6 +354,10 @@ def select_by_impurity(
             pair = _best_pair(cand_signs, local, sub_labels, tot, pos, available, pair_pool)
             if pair is None or pair[2] < 2 * min_gain or len(chosen) + 2 > max_planes:
                 break
+            split = local * 4 + cand_signs[:, pair[0]] * 2 + cand_signs[:, pair[1]]
+            corrected = _uniform_misclassified(local, sub_labels, sub_uniform) - _uniform_misclassified(split, sub_labels, sub_uniform)
+            if corrected < pair_min_volume * unit:
+                break
             picks = [pair[0], pair[1]]
         for pick in picks:
             chosen.append(pick)
@@ -339,6 +365,15 @@ def select_by_impurity(
             _, sub_groups = np.unique(sub_groups * 2 + cand_signs[:, pick], return_inverse=True)
             sub_groups = sub_groups.ravel()
     return chosen
+
+
+def _uniform_misclassified(groups: np.ndarray, labels: np.ndarray, uniform: np.ndarray) -> int:
+    """Uniform samples disagreeing with their group's majority label (ties inside)."""
+    _, inverse, counts = np.unique(groups, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    positive = np.bincount(inverse, weights=labels.astype(float), minlength=len(counts))
+    majority = positive * 2 >= counts
+    return int(np.count_nonzero(uniform & (labels != majority[inverse])))
 
 
 def _best_pair(cand_signs, local, labels, tot, pos, available, pool: int):
@@ -402,6 +437,7 @@ def auxiliary_planes(
     max_memory: int = 1 << 30,
     max_candidates: int = 2000,
     seed: int = 0,
+    uniform=None,
 ) -> tuple[Plane, ...]:
     """Auxiliary planes that make ``surfaces`` describe the mesh (module docstring).
 
@@ -434,6 +470,9 @@ def auxiliary_planes(
         Most candidates scored (the first in generation order: bounding box,
         then anchors in surface order).
     seed : int
+    uniform : (n,) bool, optional
+        Which samples are volume-uniform; pairs of planes are tried only with it
+        (:func:`select_by_impurity`).
 
     Returns
     -------
@@ -458,7 +497,8 @@ def auxiliary_planes(
         signs = sign_matrix(surfaces, pts, max_memory=max_memory)
     _, groups, _ = group_signs(signs)
     chosen = select_by_impurity(
-        candidates, groups, pts, lab, max_planes=max_planes, min_gain=min_gain, max_memory=max_memory, seed=seed
+        candidates, groups, pts, lab, max_planes=max_planes, min_gain=min_gain, max_memory=max_memory, seed=seed,
+        uniform=uniform,
     )
     return tuple(candidates[i] for i in chosen)
 

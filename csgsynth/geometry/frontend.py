@@ -126,7 +126,7 @@ class FrontendOptions:
     tolerances: object | None = None
     detect_runs: int | None = None
     residual_surfaces: bool = False
-    refine_rounds: int = 4
+    refine_rounds: int = 0
     refine_min_share: float = 1e-4
 
 
@@ -289,6 +289,7 @@ def build_problem(
         angle_tol=angle_tol,
         max_memory=options.max_memory,
         seed=seed,
+        uniform=samples.uniform,
     )
     surfaces = detected + aux
     lap("auxiliary")
