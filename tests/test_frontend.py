@@ -180,3 +180,37 @@ def test_cli_noise_option_widens_detection_and_refuses_bad_levels(tmp_path):
     bad = _cli("detect", tmp_path / "noisy.off", "-o", tmp_path / "bad.json", "--noise", "0.5")
     assert bad.returncode == 2 and "--noise" in bad.stderr and "Traceback" not in bad.stderr
     assert not (tmp_path / "bad.json").exists()
+
+
+@pytest.mark.benchmark_data
+@pytest.mark.skipif(not DATA.is_dir(), reason="benchmark data missing")
+def test_a_pair_of_auxiliary_planes_describes_model_107():
+    """107's corner cells beside cylinders tangent to two planes share their sign vectors
+    with the far side of both planes; only both planes through the axis split them (1.11%
+    off with single planes only)."""
+    from csgsynth.geometry.io import load_mesh
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mesh = load_mesh(DATA / "107/csg_high_res.off")
+    result = build_problem(mesh, seed=0)
+    assert describability_error(result.problem, mesh, n=500_000, seed=1) <= 0.01
+
+
+@pytest.mark.benchmark_data
+@pytest.mark.skipif(not DATA.is_dir(), reason="benchmark data missing")
+def test_unseen_cell_rounds_describe_model_068():
+    """068's arrangement has cells no first sample reached (1.74% off without the rounds);
+    the rounds reuse the same surfaces and only add CITs."""
+    from dataclasses import replace
+
+    from csgsynth.geometry.io import load_mesh
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mesh = load_mesh(DATA / "068/csg_high_res.off")
+    plain = build_problem(mesh, seed=0)
+    refined = build_problem(mesh, seed=0, options=replace(FrontendOptions(), refine_rounds=4), detection=plain.detection)
+    assert refined.problem.surfaces == plain.problem.surfaces
+    assert len(refined.problem.labels) > len(plain.problem.labels)
+    assert describability_error(refined.problem, mesh, n=500_000, seed=1) <= 0.01

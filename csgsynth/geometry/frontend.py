@@ -106,7 +106,10 @@ class FrontendOptions:
         points as the box samples look for cells of the arrangement no sample reached
         (:func:`.cit.unseen_cell_samples`); those points are labelled and added (not
         as volume-uniform samples). Rounds stop when a round finds new cells in less
-        than ``refine_min_share`` of its points. 0 rounds turns it off.
+        than ``refine_min_share`` of its points. Off (0) by default: the cells it
+        adds are slivers one sample wide, which the describability check needs (068's
+        Algorithm 1 error 1.74% -> 0.42%) but which trees must then carve (011 15 ->
+        19 nodes, 068 323 -> 338, for no smaller volume error).
     """
 
     margin: float = 0.02
