@@ -40,6 +40,34 @@ def test_without_open3d_the_message_names_the_extra(monkeypatch):
         pointcloud.reconstruct_surface(np.random.default_rng(0).uniform(0, 1, (500, 3)))
 
 
+def test_an_open3d_that_does_not_load_names_the_missing_library(monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def broken(name, *args, **kwargs):
+        if name == "open3d":
+            raise ImportError("libusb-1.0.so.0: cannot open shared object file: No such file or directory")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.delitem(sys.modules, "open3d", raising=False)
+    monkeypatch.setattr(builtins, "__import__", broken)
+    with pytest.raises(InputError, match="installed but does not load.*libusb-1.0-0"):
+        pointcloud.require_open3d()
+
+
+@pytest.mark.scan
+@pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
+def test_poisson_reconstruction_is_the_same_every_time():
+    """The same points give the same surface (multithreaded, PoissonRecon did not)."""
+    points, _ = trimesh.sample.sample_surface(trimesh.creation.capsule(height=2.0, radius=0.7), 8000, seed=0)
+    first = pointcloud.reconstruct_surface(points)
+    for _ in range(2):
+        again = pointcloud.reconstruct_surface(points)
+        assert np.array_equal(np.asarray(again.vertices), np.asarray(first.vertices))
+        assert np.array_equal(np.asarray(again.faces), np.asarray(first.faces))
+
+
 def test_point_cloud_files_are_told_from_meshes(tmp_path):
     box = trimesh.creation.box()
     box.export(tmp_path / "mesh.ply")

@@ -39,11 +39,15 @@ SCAN_EXTRA_MESSAGE = (
 
 
 def require_open3d():
-    """The open3d module, or InputError saying which extra to install."""
+    """The open3d module, or InputError saying which extra to install (or, when it is
+    installed but does not load, which library it misses)."""
     try:
         import open3d
-    except ImportError:
+    except ModuleNotFoundError:
         raise InputError(SCAN_EXTRA_MESSAGE) from None
+    except ImportError as exc:  # installed, but a shared library it links is missing
+        hint = " (on Debian/Ubuntu: apt install libusb-1.0-0)" if "libusb" in str(exc) else ""
+        raise InputError(f"open3d (the [scan] extra) is installed but does not load: {exc}{hint}") from None
     return open3d
 
 
@@ -139,7 +143,9 @@ def reconstruct_surface(points, normals=None, *, neighbours: int = 30, depth: in
     else:
         cloud.normals = o3d.utility.Vector3dVector(np.asarray(normals, dtype=float))
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
-        surface, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=int(depth))
+        # One thread: PoissonRecon's parallel accumulation rounds differently from run
+        # to run, and the same points gave other surfaces (011's problem: 2.1% to 2.8% off).
+        surface, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=int(depth), n_threads=1)
     mesh = trimesh.Trimesh(np.asarray(surface.vertices), np.asarray(surface.triangles), process=True)
     parts = [p for p in mesh.split(only_watertight=True)]
     if not parts:
