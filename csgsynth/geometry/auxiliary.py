@@ -304,6 +304,7 @@ def select_by_impurity(
     total = np.bincount(groups)
     positive = np.bincount(groups, weights=labels.astype(float))
     rows = np.flatnonzero((np.minimum(positive, total - positive) > 0)[groups])
+    impure_rows = len(rows)
     cap = min(max(int(max_memory) // (4 * len(candidates)), 1000), max_rows)
     if len(rows) > cap:
         rows = np.sort(np.random.default_rng(seed).choice(rows, cap, replace=False))
@@ -317,7 +318,6 @@ def select_by_impurity(
     else:
         uniform = np.asarray(uniform, dtype=bool)
         sub_uniform = uniform[rows]
-        impure_rows = np.count_nonzero((np.minimum(positive, total - positive) > 0)[groups])
         unit = max(float(np.count_nonzero(uniform & labels)), 1.0) * len(rows) / max(impure_rows, 1)
     cand_signs = sign_matrix(candidates, points[rows], max_memory=max_memory).astype(np.uint8)
     sub_labels = labels[rows]
@@ -351,7 +351,7 @@ def select_by_impurity(
             # No single plane helps: a cell may need two at once (a corner cell beside
             # a cylinder tangent to two planes shares its sign vector with the far
             # side of both; only the two planes through the axis together split it).
-            pair = _best_pair(cand_signs, local, sub_labels, tot, pos, available, pair_pool)
+            pair = _best_pair(cand_signs, local, sub_labels, tot, pos, tot1, pos1, current, available, pair_pool)
             if pair is None or pair[2] < 2 * min_gain or len(chosen) + 2 > max_planes:
                 break
             split = local * 4 + cand_signs[:, pair[0]] * 2 + cand_signs[:, pair[1]]
@@ -376,13 +376,15 @@ def _uniform_misclassified(groups: np.ndarray, labels: np.ndarray, uniform: np.n
     return int(np.count_nonzero(uniform & (labels != majority[inverse])))
 
 
-def _best_pair(cand_signs, local, labels, tot, pos, available, pool: int):
+def _best_pair(cand_signs, local, labels, tot, pos, tot1, pos1, current: float, available, pool: int):
     """The two candidates that together most lower the misclassified count.
 
     Only the ``pool`` available candidates of largest Gini gain over the impure groups
     are paired: a plane that lowers no misclassified count by itself can still make
     a group purer (a corner's far side becomes one pure cell), and one that cuts no
-    impure group cannot help.
+    impure group cannot help. ``tot1``, ``pos1`` (samples and positives of each group
+    inside each candidate) and ``current`` (the misclassified count) are the greedy
+    step's.
 
     Returns
     -------
@@ -394,8 +396,7 @@ def _best_pair(cand_signs, local, labels, tot, pos, available, pool: int):
     def gini(p, t):
         return np.divide(2.0 * p * (t - p), t, out=np.zeros_like(p, dtype=float), where=t > 0)
 
-    tot1 = _group_sums(cand_signs, local, len(tot)).astype(float)
-    pos1 = _group_sums(cand_signs[labels], local[labels], len(tot)).astype(float)
+    tot1, pos1 = tot1.astype(float), pos1.astype(float)
     t, p = tot[:, None].astype(float), pos[:, None].astype(float)
     score = (gini(p, t) - gini(pos1, tot1) - gini(p - pos1, t - tot1)).sum(axis=0)
     score = np.where(available, score, -1.0)
@@ -403,16 +404,17 @@ def _best_pair(cand_signs, local, labels, tot, pos, available, pool: int):
     top = top[score[top] > 1e-9]
     if len(top) < 2:
         return None
-    current = float(np.minimum(pos, tot - pos).sum())
     best = None
     sub = cand_signs[:, top]
+    sub_positive = sub[labels]
+    weights = labels.astype(float)
+    m = 2 * len(tot)
     for a in range(len(top) - 1):
         keys = local * 2 + sub[:, a]
-        m = 2 * len(tot)
         t = np.bincount(keys, minlength=m)
-        p = np.bincount(keys, weights=labels.astype(float), minlength=m)
+        p = np.bincount(keys, weights=weights, minlength=m)
         t1 = _group_sums(sub[:, a + 1:], keys, m)
-        p1 = _group_sums(sub[labels][:, a + 1:], keys[labels], m)
+        p1 = _group_sums(sub_positive[:, a + 1:], keys[labels], m)
         after = (np.minimum(p1, t1 - p1) + np.minimum(p[:, None] - p1, (t - p)[:, None] - (t1 - p1))).sum(axis=0)
         gains = current - after
         b = int(np.argmax(gains))

@@ -345,14 +345,15 @@ def unseen_cell_samples(
     box = np.asarray(bbox, dtype=float)
     rng = np.random.default_rng(seed)
     k = len(surfaces)
-    table = np.asarray(signs, dtype=bool)[group_signs(np.asarray(signs, dtype=bool))[0]] if len(signs) else np.zeros((0, k), bool)
+    signs = np.asarray(signs, dtype=bool).reshape(-1, k)
+    table = signs[group_signs(signs)[0]]
     found_points, found_signs = [np.zeros((0, 3))], [np.zeros((0, k), dtype=bool)]
     for _ in range(max(int(rounds), 0)):
         if count <= 0:
             break
         pts = box[0] + rng.random((int(count), 3)) * (box[1] - box[0])
         s = sign_matrix(surfaces, pts, max_memory=max_memory)
-        new = match_signs(table, s) < 0 if len(table) else np.ones(len(pts), dtype=bool)
+        new = match_signs(table, s) < 0  # -1 for every row when the table is empty
         if new.any():
             found_points.append(pts[new])
             found_signs.append(s[new])
