@@ -24,8 +24,9 @@ Usage::
         [--timeout 60] [--minimizer-time 30] [--volume-samples 200000] [--seed 0]
     python benchmarks/backends.py --report-only
 
-One JSON line per model is appended to ``benchmarks/results/backends.jsonl`` as soon
-as it is done (models already there with the same settings are skipped and methods
+One JSON line per model is appended to ``benchmarks/results/backends.jsonl.gz`` as
+soon as it is done (gzip when the name ends in ``.gz``: 0.4 MB against 5.6 MB plain;
+each append is one more gzip member, which readers join) (models already there with the same settings are skipped and methods
 missing from their line are run and merged in, so a run resumes); then
 ``backends.json``, ``backends.md`` and ``backends.png`` are rebuilt from the lines of
 the requested models (all lines with ``--report-only``).
@@ -35,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gzip
 import hashlib
 import json
 import resource
@@ -231,10 +233,18 @@ def _complete(row: dict, args) -> bool:
     return set(row.get("methods", {})) >= set(args.backends) | {f"sat+{m}" for m in args.minimizers}
 
 
+def open_results(path: Path, mode: str):
+    """The results file as text, through gzip when its name ends in ``.gz``."""
+    if path.suffix == ".gz":
+        return gzip.open(path, mode + "t", encoding="utf-8")
+    return open(path, mode, encoding="utf-8")
+
+
 def read_rows(path: Path) -> list[dict]:
     if not path.exists():
         return []
-    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    with open_results(path, "r") as handle:
+        rows = [json.loads(line) for line in handle if line.strip()]
     latest = {r["model"]: r for r in rows}  # a model run again: its last line counts
     return [latest[m] for m in sorted(latest)]
 
@@ -415,7 +425,7 @@ def main(argv=None) -> int:
     parser.add_argument("--minimizer-time", type=float, default=30.0, help="seconds per minimizer call")
     parser.add_argument("--volume-samples", type=int, default=200_000)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--results", default=str(RESULTS / "backends.jsonl"))
+    parser.add_argument("--results", default=str(RESULTS / "backends.jsonl.gz"))
     parser.add_argument("--report-only", action="store_true", help="rebuild json/md/png from the results file")
     args = parser.parse_args(argv)
     args.argv = argv
@@ -444,7 +454,7 @@ def main(argv=None) -> int:
             continue
         start = time.perf_counter()
         row = run_model(folder, args, earlier.get(model))
-        with open(results, "a") as handle:  # one line per model: an interrupted run resumes
+        with open_results(results, "a") as handle:  # one line per model: an interrupted run resumes
             handle.write(json.dumps(row, default=float) + "\n")
         brief = "  ".join(f"{n} {e.get('nodes', 'err')}{'' if e.get('valid', False) else '!'}" for n, e in row["methods"].items())
         print(f"{model}: {brief}  ({time.perf_counter() - start:.0f}s)", file=sys.stderr, flush=True)

@@ -54,3 +54,17 @@ def test_totals_and_table_show_invalid_trees_and_fallbacks():
     assert "13 / 4.0 ✗ f2" in line and "7 / 1.5" in line
     assert "error" in next(x for x in text.splitlines() if x.startswith("| 002 |"))
     assert bench.method_order(rows) == ["sat", "ga", "sat+qm"]
+
+
+@pytest.mark.parametrize("name", ["rows.jsonl", "rows.jsonl.gz"])
+def test_results_file_appends_resume_and_the_last_line_of_a_model_counts(tmp_path, name):
+    """Each append is one more line (one more gzip member for .gz); read_rows sees every
+    model once, its last line, sorted by model."""
+    import json
+
+    path = tmp_path / name
+    for row in ({"model": "096", "nodes": 21}, {"model": "011", "nodes": 17}, {"model": "096", "nodes": 19}):
+        with bench.open_results(path, "a") as handle:
+            handle.write(json.dumps(row) + "\n")
+    assert bench.read_rows(path) == [{"model": "011", "nodes": 17}, {"model": "096", "nodes": 19}]
+    assert (path.read_bytes()[:2] == b"\x1f\x8b") == name.endswith(".gz")
