@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from csgsynth.csg.evaluate import inside, node_count
@@ -175,3 +175,56 @@ def test_random_trees_keep_their_solid_and_never_grow(tree):
     for node in walk(out):
         if isinstance(node, Leaf) and isinstance(node.primitive, Box):
             assert node.primitive.is_cuboid(1e-6)
+
+
+def _merged_by_restarting_scan(boxes, scale):
+    """The reference order of joins: the first joinable pair (i < j), from the start, every time."""
+    from csgsynth.synth.contract import _joined
+
+    merged = list(boxes)
+    changed = True
+    while changed:
+        changed = False
+        for i in range(len(merged)):
+            for j in range(i + 1, len(merged)):
+                joined = _joined(merged[i], merged[j], scale)
+                if joined is not None:
+                    merged[i] = joined
+                    del merged[j]
+                    changed = True
+                    break
+            if changed:
+                break
+    return merged
+
+
+@settings(max_examples=60, deadline=None)
+# Two boxes (i, j) whose join joins an earlier one (k) that neither joins alone.
+@example([(0, 0, 0, 2, 0), (0, 0, 1, 1, 0), (0, 1, 1, 1, 0), (1, 0, 0, 1, 0)])
+@given(st.lists(st.tuples(st.integers(0, 1), st.integers(0, 3), st.integers(0, 3), st.integers(1, 2), st.integers(0, 1)),
+                min_size=2, max_size=14))
+def test_boxes_of_a_union_join_in_the_order_of_the_restarting_scan(cells):
+    """The merge scan that resumes after each join joins the same pairs, in the same
+    order, as the scan that restarts from the first pair (its definition): boxes on a
+    grid of two frames, touching, nesting or apart."""
+    from csgsynth.synth.contract import _merged_boxes, _Region
+
+    frames = [np.eye(3), _frame(0.7)]
+    boxes = []
+    for f, x, y, length, tall in cells:
+        lo = np.array([x, y, 0.0]) * 0.5 - 1.0
+        hi = lo + np.array([0.5 * length, 0.5, 0.5 + 0.5 * tall])
+        frame = frames[f]
+        centre = frame.T @ ((lo + hi) / 2.0)
+        boxes.append(Box(tuple(centre), tuple(map(tuple, frame * ((hi - lo) / 2.0)[:, None]))))
+    corners = np.array([[BBOX[i, 0], BBOX[j, 1], BBOX[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    region = _Region(corners, 0.1 * float(np.linalg.norm(BBOX[1] - BBOX[0])))
+    union = Union(*(Leaf(b) for b in boxes))
+    expected = _merged_by_restarting_scan(boxes, 1e-9 * region.grow)
+    out = _merged_boxes(union, region)
+    got = [c.primitive for c in out.children] if isinstance(out, Union) else [out.primitive]
+    if len(expected) == len(boxes):
+        assert out is union
+    else:
+        assert got == expected
+        _same(out, union)

@@ -153,31 +153,83 @@ def _contract(kids: list[Node], region: _Region, count: NodeCounter, *, union: b
 
 
 def _merged_boxes(node: Union, region: _Region) -> Node:
-    """Boxes of one union that share a frame and two extents, and meet on the third, as one."""
+    """Boxes of one union that share a frame and two extents, and meet on the third, as one.
+
+    Pairs are joined in the order of a scan that restarts from the first pair after
+    every join (the first joinable pair ``(i, j)``, ``i < j``, in lexicographic order,
+    each time). The scan does not restart: after a join at ``(i, j)`` only pairs with
+    the new box ``i`` can have become joinable, so the next first pair is ``(k, i)``
+    for the least such ``k < i``, else one ``(i, m)``. Candidates come from
+    :func:`_maybe_joined` (all boxes at once, with slack), each confirmed by
+    :func:`_joined` (1300 boxes of 139's covers: 30,000 scalar tests, 4.7 s, before).
+    """
     boxes = [c for c in node.children if isinstance(c, Leaf) and isinstance(c.primitive, Box) and c.primitive.is_cuboid(1e-9)]
     if len(boxes) < 2:
         return node
     scale = 1e-9 * region.grow
     merged = [b.primitive for b in boxes]
-    changed = True
-    while changed:
-        changed = False
-        for i in range(len(merged)):
-            for j in range(i + 1, len(merged)):
-                joined = _joined(merged[i], merged[j], scale)
-                if joined is not None:
-                    merged[i] = joined
-                    del merged[j]
-                    changed = True
-                    break
-            if changed:
-                break
+    frames = [_frame(b) for b in merged]
+    units = np.array([f[0] for f in frames])
+    lows = np.array([f[1] for f in frames])
+    highs = np.array([f[2] for f in frames])
+
+    def first(i: int, others: np.ndarray, i_first: bool) -> int | None:
+        """The first of ``others`` that joins with box ``i`` (as ``_joined(i, o)`` or ``_joined(o, i)``)."""
+        if not len(others):
+            return None
+        a, b = (np.full(len(others), i), others) if i_first else (others, np.full(len(others), i))
+        for k in others[_maybe_joined(units[a], lows[a], highs[a], units[b], lows[b], highs[b], scale)]:
+            pair = (merged[i], merged[k]) if i_first else (merged[k], merged[i])
+            if _joined(*pair, scale) is not None:
+                return int(k)
+        return None
+
+    i = 0
+    while i < len(merged) - 1:
+        j = first(i, np.arange(i + 1, len(merged)), True)
+        if j is None:
+            i += 1
+            continue
+        merged[i] = _joined(merged[i], merged[j], scale)
+        del merged[j]
+        units, lows, highs = (np.delete(x, j, axis=0) for x in (units, lows, highs))
+        units[i], lows[i], highs[i] = _frame(merged[i])
+        k = first(i, np.arange(i), False)
+        if k is not None:
+            i = k  # the scan from k finds (k, i) first: the pairs of k before i were not joinable
     if len(merged) == len(boxes):
         return node
     taken = set(boxes)
     rest = [c for c in node.children if c not in taken]
     children = rest + [Leaf(b) for b in merged]
     return Union(*children) if len(children) > 1 else children[0]
+
+
+def _maybe_joined(ua, lo_a, hi_a, ub, lo_b, hi_b, tol: float) -> np.ndarray:
+    """Per pair (rows of the stacked frames), False where :func:`_joined` is surely None.
+
+    The same tests on all pairs at once, with slack (a hundredfold ``PARALLEL_TOL``,
+    twice ``tol`` and some rounding), so that a pair it rejects :func:`_joined` would
+    reject too; the pairs it keeps are confirmed by :func:`_joined` itself.
+    """
+    match = np.abs(np.einsum("nik,njk->nij", ua, ub))
+    ok = np.all(match.max(axis=2) >= 1 - 100 * PARALLEL_TOL - 1e-12, axis=1)
+    order = match.argmax(axis=2)
+    rows = np.arange(len(ua))[:, None]
+    sign = np.sign(np.einsum("nik,nik->ni", ua, ub[rows, order]))
+    lo_o, hi_o = lo_b[rows, order], hi_b[rows, order]
+    lo_b, hi_b = np.where(sign > 0, lo_o, -hi_o), np.where(sign > 0, hi_o, -lo_o)
+    span = np.maximum(np.abs(np.c_[lo_a, hi_a, lo_b, hi_b]).max(axis=1, keepdims=True), 1.0)
+    slack = 2 * tol + 1e-9 * span
+    inside = np.all(lo_a <= lo_b + slack, axis=1) & np.all(hi_b <= hi_a + slack, axis=1)
+    outside = np.all(lo_b <= lo_a + slack, axis=1) & np.all(hi_a <= hi_b + slack, axis=1)
+    equal = (np.abs(lo_a - lo_b) <= slack) & (np.abs(hi_a - hi_b) <= slack)
+    touch = ~((lo_b > hi_a + slack) | (lo_a > hi_b + slack))
+    # Two extents equal and the third overlapping or touching (the order of a different
+    # argmax on ties is not followed here: such a pair is kept, and _joined decides).
+    ties = (match >= 1 - 100 * PARALLEL_TOL - 1e-12).sum(axis=2).max(axis=1) > 1
+    extents = (equal.sum(axis=1) >= 2) & np.all(equal | touch, axis=1)
+    return ok & (inside | outside | extents | ties)
 
 
 def _frame(box: Box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
