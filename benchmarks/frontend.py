@@ -173,12 +173,28 @@ def ground_truth(model_dir: Path, mesh, problem) -> dict:
     plane_patches = [p[~on_round[p]] for p in plane_patches]
     patches = [p if isinstance(s, Plane) else r for s, p, r in zip(truth, plane_patches, round_patches)]
     area = np.asarray(mesh.area_faces)
-    bounding = [s for s, p in zip(truth, patches) if len(p) and area[p].sum() > GT_MIN_AREA * area.sum()]
+    keep = [i for i, p in enumerate(patches) if len(p) and area[p].sum() > GT_MIN_AREA * area.sum()]
+    bounding = [truth[i] for i in keep]
     missing = unmatched(bounding, problem.surfaces, diag)
+    # Where an unmatched surface bounds the mesh: its share of the mesh area, and the
+    # share of that lying on a problem surface as well (vertices within GT_TOL, normals
+    # following it): 153's unmatched planes touch the mesh only in strips of facets of
+    # a fillet cylinder the detector found, tangent to them.
+    on_found = np.zeros(len(mesh.faces), dtype=bool)
+    if missing:
+        for patch in surface_faces(problem.surfaces, mesh, tol=GT_TOL * diag):
+            on_found[patch] = True
+    patch_of = {id(truth[i]): patches[i] for i in keep}
+    rows = []
+    for s in missing:
+        patch = patch_of[id(s)]
+        share = float(area[patch].sum())
+        rows.append({"kind": s.kind, **s.params(), "area_fraction": share / float(area.sum()),
+                     "on_problem_surfaces": float(area[patch][on_found[patch]].sum()) / share})
     return {
         "gt_surfaces": len(truth),
         "gt_bounding": len(bounding),
-        "gt_unmatched": [{"kind": s.kind, **s.params()} for s in missing],
+        "gt_unmatched": rows,
     }
 
 
@@ -363,6 +379,17 @@ def oracle_note(e: dict) -> str:
             f"refitted on noisy vertices {100 * e['oracle_refitted']:.2f}%")
 
 
+def describe_unmatched(s: dict) -> str:
+    """One unmatched ground-truth surface: its parameters, where it bounds the mesh."""
+    params = {k: (np.round(v, 4).tolist() if isinstance(v, (list, tuple)) else round(v, 4)) for k, v in s.items()
+              if k not in ("kind", "area_fraction", "on_problem_surfaces")}
+    text = f"{s['kind']} {params}"
+    if "area_fraction" in s:  # results written before these figures lack them
+        text += (f": {s['area_fraction']:.1e} of the mesh area, {100 * s['on_problem_surfaces']:.0f}% of it "
+                 f"on problem surfaces too")
+    return text
+
+
 def summary(results: dict) -> str:
     models = results["models"]
     lines = [HEADER]
@@ -392,13 +419,13 @@ def summary(results: dict) -> str:
         gt = {k: v["gt_unmatched"] for k, v in models.items() if "gt_unmatched" in v}
         for k, missing in gt.items():
             for s in missing:
-                lines.append(f"  GT {k} unmatched {s}")
+                lines.append(f"  GT {k} unmatched {describe_unmatched(s)}")
         for k, v in models.items():
             if "gt_residual" in v:
                 r = v["gt_residual"]
                 lines.append(f"  GT {k} with residual surfaces ({r['residual_surfaces']} added): "
                              f"{len(r['gt_unmatched'])} of {r['gt_bounding']} unmatched"
-                             + "".join(f"\n    {s}" for s in r["gt_unmatched"]))
+                             + "".join(f"\n    {describe_unmatched(s)}" for s in r["gt_unmatched"]))
     return "\n".join(lines)
 
 

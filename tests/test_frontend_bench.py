@@ -53,3 +53,27 @@ def test_noise_oracle_is_exact_without_noise_and_grows_with_it():
     assert errors[0.0] == {"oracle_clean_surfaces": 0.0, "oracle_refitted": 0.0}
     for key in ("oracle_clean_surfaces", "oracle_refitted"):
         assert 0 < errors[0.005][key] < errors[0.02][key] < 0.1
+
+
+def test_unmatched_ground_truth_surfaces_say_where_they_bound_the_mesh(tmp_path):
+    """A box's csg.scad against a problem that lacks one of its planes and has a
+    second plane at another offset: that one plane is unmatched, bounding a sixth of
+    the mesh area (a 2 x 2 x 2 cube), none of it on a problem surface."""
+    from types import SimpleNamespace
+
+    from csgsynth.csg.mesh import to_trimesh
+    from csgsynth.csg.scad import read_scad
+    from csgsynth.csg.surfaces import Plane
+
+    (tmp_path / "csg.scad").write_text("cube([2, 2, 2], center = true);\n")
+    mesh = to_trimesh(read_scad(tmp_path / "csg.scad"))
+    planes = [Plane(tuple(s * np.eye(3)[i]), 1.0) for i in range(3) for s in (1, -1)]
+    found = SimpleNamespace(surfaces=tuple(planes[1:]) + (Plane((1.0, 0.0, 0.0), 0.5),))
+    out = bench.ground_truth(tmp_path, mesh, found)
+    assert out["gt_bounding"] == 6
+    (miss,) = out["gt_unmatched"]
+    assert miss["kind"] == "plane" and np.allclose(miss["normal"], [1, 0, 0]) and np.isclose(miss["offset"], 1.0)
+    assert np.isclose(miss["area_fraction"], 1 / 6) and miss["on_problem_surfaces"] == 0.0
+    assert "1.7e-01 of the mesh area, 0% of it on problem surfaces" in bench.describe_unmatched(miss)
+    # Every plane given: nothing unmatched.
+    assert bench.ground_truth(tmp_path, mesh, SimpleNamespace(surfaces=tuple(planes)))["gt_unmatched"] == []

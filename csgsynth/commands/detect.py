@@ -36,14 +36,24 @@ NOISE_HELP = ("expected vertex noise of the input as a fraction of its bounding-
               "(default: 0 for a mesh, a clean CAD tessellation; 0.005 for a point cloud's Poisson surface)")
 
 
-def frontend_options(noise: float | None):
-    """The front end's options for ``--noise`` (None: the input's default)."""
+RESIDUAL_HELP = ("also fit planes and cylinders to the small face patches the primitive selection leaves "
+                 "unlabelled (a small cross hole, a ring a sphere's tessellation leaves visible); clean meshes "
+                 "only. Off by default: such surfaces are real but usually make no CIT purer at the default "
+                 "sampling, and as literals they cost nodes")
+
+
+def frontend_options(noise: float | None, residual: bool = False):
+    """The front end's options for ``--noise`` (None: the input's default) and
+    ``--residual-surfaces``."""
     from dataclasses import replace
 
+    from ..errors import InputError
     from ..geometry.frontend import FrontendOptions
     from ..geometry.tolerances import Tolerances
 
-    options = FrontendOptions()
+    if residual and noise:
+        raise InputError("--residual-surfaces fits exact patches of a clean mesh; it does not apply with --noise")
+    options = FrontendOptions(residual_surfaces=bool(residual))
     return options if noise is None else replace(options, tolerances=Tolerances(noise=noise))
 
 
@@ -63,6 +73,7 @@ def register(subparsers) -> None:
     parser.add_argument("--segment-size", type=_positive_int, default=None, metavar="N", help="most positive CITs per segment (default 24)")
     parser.add_argument("--max-memory", type=_positive_int, default=None, metavar="MB", help="memory budget of sampling in MB (default 1024)")
     parser.add_argument("--noise", type=noise_level, default=None, metavar="FRACTION", help=NOISE_HELP)
+    parser.add_argument("--residual-surfaces", action="store_true", help=RESIDUAL_HELP)
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     parser.set_defaults(func=run)
 
@@ -73,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     from ..output import atomic_output, check_output_path
 
     check_output_path(args.output, args.force)
-    options = frontend_options(args.noise)
+    options = frontend_options(args.noise, args.residual_surfaces)
     if args.segment_size is not None:
         options = replace(options, max_segment_size=args.segment_size)
     if args.max_memory is not None:

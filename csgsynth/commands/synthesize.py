@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from .detect import NOISE_HELP, frontend_options, noise_level
+from .detect import NOISE_HELP, RESIDUAL_HELP, frontend_options, noise_level
 
 BSH_SUFFIX = ".bsh.json"
 
@@ -75,6 +75,7 @@ def register(subparsers) -> None:
                              "per leaf count): the tree then does not depend on the machine's speed; 0: use "
                              "wall-clock budgets")
     parser.add_argument("--noise", type=noise_level, default=None, metavar="FRACTION", help=NOISE_HELP)
+    parser.add_argument("--residual-surfaces", action="store_true", help=RESIDUAL_HELP)
     parser.add_argument("--volume-samples", type=int, default=1_000_000, help="validation samples (0: skip)")
     parser.add_argument("--report", default=None, help="also write the result's metrics as JSON here")
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")
@@ -105,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
     for path in outputs:
         check_output_path(path, args.force)
     minimizer = _minimizer(args.minimizer)
+    options = frontend_options(args.noise, args.residual_surfaces)
     if bsh_target is not None and args.bsh_resolution < 8:
         raise InputError(f"--bsh-resolution must be at least 8, got {args.bsh_resolution}")
     if not Path(args.model).exists():
@@ -120,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
                         size_conflicts=(args.attempt_conflicts // 2) or None, solid_leaves=not args.plane_leaves,
                         volume_samples=args.volume_samples, greedy_path=not args.no_greedy_path,
                         complement_path=not args.no_complement_path, merge=not args.no_merge,
-                        frontend_options=frontend_options(args.noise), progress=progress)
+                        frontend_options=options, progress=progress)
     generation = None
     if bsh_target is not None:
         from ..bsh.generate import bsh_from_tree
