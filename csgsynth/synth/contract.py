@@ -155,13 +155,14 @@ def _contract(kids: list[Node], region: _Region, count: NodeCounter, *, union: b
 def _merged_boxes(node: Union, region: _Region) -> Node:
     """Boxes of one union that share a frame and two extents, and meet on the third, as one.
 
-    Pairs are joined in the order of a scan that restarts from the first pair after
-    every join (the first joinable pair ``(i, j)``, ``i < j``, in lexicographic order,
-    each time). The scan does not restart: after a join at ``(i, j)`` only pairs with
-    the new box ``i`` can have become joinable, so the next first pair is ``(k, i)``
-    for the least such ``k < i``, else one ``(i, m)``. Candidates come from
+    The joins are those, in the same order, of a scan that starts over from the first
+    pair after every join (each time the first joinable pair ``(i, j)``, ``i < j``, in
+    lexicographic order), without starting over: after a join at ``(i, j)`` only pairs
+    with the new box ``i`` can have become joinable, so the next first pair is
+    ``(k, i)`` for the least such ``k < i``, else one ``(i, m)``. Candidates come from
     :func:`_maybe_joined` (all boxes at once, with slack), each confirmed by
-    :func:`_joined` (1300 boxes of 139's covers: 30,000 scalar tests, 4.7 s, before).
+    :func:`_joined` (before: 29,782 scalar tests, 4.7 s, in one optimization pass over
+    139's greedy cover).
     """
     boxes = [c for c in node.children if isinstance(c, Leaf) and isinstance(c.primitive, Box) and c.primitive.is_cuboid(1e-9)]
     if len(boxes) < 2:
