@@ -4,7 +4,8 @@ For every model: surfaces per kind, auxiliary planes, solid candidates, CITs, po
 CITs, impure-CIT volume fraction, segments and seconds per stage; the describability
 check (Algorithm 1's tree against the mesh, Monte Carlo on ``--mc`` seeded points);
 for the 9 models with a ``csg.scad``, the ground-truth surfaces that bound the solid
-and are not matched by a problem surface (also with the detector's residual pass);
+and are not matched by a problem surface (also with the detector's residual pass
+fitting planes too, not only cylinders);
 noise rows (vertex noise of ``--levels``, default 1% and 2% of the diagonal, errors
 against the clean mesh, with :func:`noise_oracle`'s reference: the clean mesh's own
 surfaces on the noisy mesh) and a remeshed row (trimesh subdivision) for
@@ -299,8 +300,8 @@ def main(argv=None) -> int:
                             **describability(refined.problem, mesh, args.mc, args.seed + 1)}
         if (data / model / "csg.scad").exists():
             entry.update(ground_truth(data / model, mesh, result.problem))
-            # Again with the detector's residual pass (off by default), which fits the
-            # small face patches its selection left unlabelled.
+            # Again with the detector's residual pass fitting planes too (by default it
+            # fits cylinders only to the small face patches its selection left unlabelled).
             with_residual = build_problem(mesh, seed=args.seed, options=replace(options, residual_surfaces=True))
             entry["gt_residual"] = ground_truth(data / model, mesh, with_residual.problem)
             entry["gt_residual"]["residual_surfaces"] = with_residual.stats["residual_surfaces"]
@@ -423,7 +424,7 @@ def summary(results: dict) -> str:
         for k, v in models.items():
             if "gt_residual" in v:
                 r = v["gt_residual"]
-                lines.append(f"  GT {k} with residual surfaces ({r['residual_surfaces']} added): "
+                lines.append(f"  GT {k} with residual planes too ({r['residual_surfaces']} residual surfaces): "
                              f"{len(r['gt_unmatched'])} of {r['gt_bounding']} unmatched"
                              + "".join(f"\n    {describe_unmatched(s)}" for s in r["gt_unmatched"]))
     return "\n".join(lines)

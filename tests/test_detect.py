@@ -222,15 +222,20 @@ def test_small_visible_surfaces_of_162_and_160_are_detected():
     from csgsynth.csg.surfaces import Plane
     from csgsynth.geometry.io import load_model
 
-    cases = {"162": Plane((0.0, 0.0, -1.0), -3.519412),
-             "160": Cylinder((0.99138, 0.0, 0.603449), (0.0, 1.0, 0.0), 0.172414)}
-    for model, truth in cases.items():
+    # By default the pass fits cylinders only: 160's holes are found, 162's ring is not.
+    cases = {"162": (Plane((0.0, 0.0, -1.0), -3.519412), False),
+             "160": (Cylinder((0.99138, 0.0, 0.603449), (0.0, 1.0, 0.0), 0.172414), True)}
+    for model, (truth, by_default) in cases.items():
         mesh = load_model(DATA / model / "csg_high_res.off").mesh
-        assert detect_surfaces(mesh, seed=0).stats["residual_surfaces"] == 0  # off by default
-        det = detect_surfaces(mesh, seed=0, residual=True)
         diag = float(np.linalg.norm(mesh.extents))
-        assert det.stats["residual_surfaces"] >= 1
-        assert any(same_surface(truth, s, diag=diag, angle=1.0, offset=0.002, radius=0.01) for s in det.surfaces), model
+        for residual, expected in ((False, False), (("cylinder",), by_default), (True, True)):
+            det = detect_surfaces(mesh, seed=0, residual=residual)
+            found = any(same_surface(truth, s, diag=diag, angle=1.0, offset=0.002, radius=0.01) for s in det.surfaces)
+            assert found == expected, (model, residual)
+            assert (det.stats["residual_surfaces"] >= 1) == expected, (model, residual)
+            if residual == ("cylinder",):
+                default = detect_surfaces(mesh, seed=0)
+                assert [s.params() for s in default.surfaces] == [s.params() for s in det.surfaces]
 
 
 def test_a_past_deadline_stops_detection_after_the_first_run():
@@ -257,3 +262,13 @@ def test_a_passed_cutoff_stops_detection_after_its_first_candidate():
     assert both.stats["candidates_per_run"] == [1] and len(both.surfaces) == 1
     full = detect_surfaces(mesh, seed=0, tolerances=TOL)
     assert not full.stats["deadline_reached"] and len(full.surfaces) == 6
+
+
+def test_residual_kinds_are_planes_and_cylinders():
+    from csgsynth.geometry.detect import DEFAULT_RESIDUAL, residual_kinds
+
+    assert residual_kinds(True) == ("plane", "cylinder") and residual_kinds(False) == residual_kinds(None) == ()
+    assert residual_kinds("cylinder") == ("cylinder",) == DEFAULT_RESIDUAL
+    assert residual_kinds(["cylinder", "plane", "plane"]) == ("plane", "cylinder")
+    with pytest.raises(InputError, match="not 'sphere'"):
+        residual_kinds(("sphere",))

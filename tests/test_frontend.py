@@ -218,7 +218,7 @@ def test_unseen_cell_rounds_describe_model_068():
 
 def test_cli_residual_surfaces_refuses_noise_with_exit_2(tmp_path):
     to_trimesh(Leaf(Box.from_bounds([0, 0, 0], [1, 1, 1]))).export(tmp_path / "box.off")
-    done = _cli("detect", tmp_path / "box.off", "-o", tmp_path / "p.json", "--residual-surfaces", "--noise", "0.01")
+    done = _cli("detect", tmp_path / "box.off", "-o", tmp_path / "p.json", "--residual-surfaces", "all", "--noise", "0.01")
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
     assert "--residual-surfaces" in done.stderr and "--noise" in done.stderr
     assert not (tmp_path / "p.json").exists()
@@ -228,14 +228,14 @@ def test_cli_residual_surfaces_refuses_noise_with_exit_2(tmp_path):
 @pytest.mark.skipif(not (DATA / "160").is_dir(), reason="benchmark data missing")
 def test_cli_residual_surfaces_finds_the_cross_holes_of_160(tmp_path):
     """``--residual-surfaces`` reaches the detector: 160's two cross holes (radius 0.172,
-    along y) are in the problem with it and not without it."""
+    along y) are in the problem by default (cylinders) and not with ``none``."""
     from csgsynth.csg.surfaces import Cylinder
     from csgsynth.geometry.selection import same_surface
     from csgsynth.problem import Problem
 
     holes = [Cylinder((x, 0.0, 0.603449), (0.0, 1.0, 0.0), 0.172414) for x in (0.301724, 0.99138)]
     found = {}
-    for flag in ((), ("--residual-surfaces",)):
+    for flag in ((), ("--residual-surfaces", "none")):
         out = tmp_path / f"p{len(flag)}.json"
         done = _cli("detect", DATA / "160/csg_high_res.off", "-o", out, "--quiet", *flag)
         assert done.returncode == 0, done.stderr
@@ -243,4 +243,4 @@ def test_cli_residual_surfaces_finds_the_cross_holes_of_160(tmp_path):
         diag = float(np.linalg.norm(np.ptp(np.asarray(problem.bbox), axis=0)))
         found[bool(flag)] = [any(same_surface(h, s, diag=diag, angle=1.0, offset=0.002, radius=0.01)
                                  for s in problem.surfaces) for h in holes]
-    assert found == {False: [False, False], True: [True, True]}
+    assert found == {False: [True, True], True: [False, False]}

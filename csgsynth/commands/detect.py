@@ -36,24 +36,27 @@ NOISE_HELP = ("expected vertex noise of the input as a fraction of its bounding-
               "(default: 0 for a mesh, a clean CAD tessellation; 0.005 for a point cloud's Poisson surface)")
 
 
-RESIDUAL_HELP = ("also fit planes and cylinders to the small face patches the primitive selection leaves "
-                 "unlabelled (a small cross hole, a ring a sphere's tessellation leaves visible); clean meshes "
-                 "only. Off by default: such surfaces are real but usually make no CIT purer at the default "
-                 "sampling, and as literals they cost nodes")
+RESIDUAL_CHOICES = {"none": False, "cylinders": ("cylinder",), "all": True}
+RESIDUAL_HELP = ("what to fit to the small face patches the primitive selection leaves unlabelled, on clean "
+                 "meshes: cylinders (the default: small holes and fillets RANSAC missed), all (planes too: on "
+                 "tessellated round surfaces these are mostly single facets, and they cost nodes) or none")
 
 
-def frontend_options(noise: float | None, residual: bool = False):
+def frontend_options(noise: float | None, residual: str | None = None):
     """The front end's options for ``--noise`` (None: the input's default) and
-    ``--residual-surfaces``."""
+    ``--residual-surfaces`` (None: the default)."""
     from dataclasses import replace
 
     from ..errors import InputError
     from ..geometry.frontend import FrontendOptions
     from ..geometry.tolerances import Tolerances
 
-    if residual and noise:
-        raise InputError("--residual-surfaces fits exact patches of a clean mesh; it does not apply with --noise")
-    options = FrontendOptions(residual_surfaces=bool(residual))
+    options = FrontendOptions()
+    if residual is not None:
+        if noise and residual != "none":
+            raise InputError(f"--residual-surfaces {residual} fits exact patches of a clean mesh; it does not apply "
+                             "with --noise")
+        options = replace(options, residual_surfaces=RESIDUAL_CHOICES[residual])
     return options if noise is None else replace(options, tolerances=Tolerances(noise=noise))
 
 
@@ -73,7 +76,7 @@ def register(subparsers) -> None:
     parser.add_argument("--segment-size", type=_positive_int, default=None, metavar="N", help="most positive CITs per segment (default 24)")
     parser.add_argument("--max-memory", type=_positive_int, default=None, metavar="MB", help="memory budget of sampling in MB (default 1024)")
     parser.add_argument("--noise", type=noise_level, default=None, metavar="FRACTION", help=NOISE_HELP)
-    parser.add_argument("--residual-surfaces", action="store_true", help=RESIDUAL_HELP)
+    parser.add_argument("--residual-surfaces", choices=tuple(RESIDUAL_CHOICES), default=None, help=RESIDUAL_HELP)
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     parser.set_defaults(func=run)
 

@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from .detect import NOISE_HELP, RESIDUAL_HELP, frontend_options, noise_level
+from .detect import NOISE_HELP, RESIDUAL_CHOICES, RESIDUAL_HELP, frontend_options, noise_level
 
 BSH_SUFFIX = ".bsh.json"
 
@@ -75,7 +75,7 @@ def register(subparsers) -> None:
                              "per leaf count): the tree then does not depend on the machine's speed; 0: use "
                              "wall-clock budgets")
     parser.add_argument("--noise", type=noise_level, default=None, metavar="FRACTION", help=NOISE_HELP)
-    parser.add_argument("--residual-surfaces", action="store_true", help=RESIDUAL_HELP)
+    parser.add_argument("--residual-surfaces", choices=tuple(RESIDUAL_CHOICES), default=None, help=RESIDUAL_HELP)
     parser.add_argument("--volume-samples", type=int, default=1_000_000, help="validation samples (0: skip)")
     parser.add_argument("--report", default=None, help="also write the result's metrics as JSON here")
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")

@@ -35,6 +35,14 @@ _RESIDUAL_TOL = 2e-4
 # round surfaces the selection left out carry about 1e-5 each (150), zero-area
 # slivers nothing; the surfaces it is for, 0.05% (162's ring) to 0.08% (160's holes).
 _RESIDUAL_MIN_AREA = 1e-4
+# Kinds the residual pass fits.
+RESIDUAL_KINDS = ("plane", "cylinder")
+# The detector's default: cylinders only. A patch that passes the cylinder test (at
+# least 4 facets, normals perpendicular to one axis and spread around it, every vertex
+# within _RESIDUAL_TOL) is a hole or a fillet RANSAC's support missed (160's cross
+# holes); the planes it finds are mostly single facets of round tessellations (067: 13,
+# 068: 8), which cost trees nodes (067: 17 -> 25) for no smaller error.
+DEFAULT_RESIDUAL = ("cylinder",)
 # Under noise, facets whose least height exceeds this many noise levels keep their normal.
 _RELIABLE_FACET = 8.0
 
@@ -66,7 +74,7 @@ class Detection:
 
 
 def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = Tolerances(),
-                    runs: int = DEFAULT_RUNS, kinds=KINDS, residual: bool = False,
+                    runs: int = DEFAULT_RUNS, kinds=KINDS, residual=DEFAULT_RESIDUAL,
                     deadline: float | None = None, cutoff: float | None = None) -> Detection:
     """Detect the planes, spheres, cylinders, cones and tori that make up ``mesh``.
 
@@ -82,9 +90,11 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
         ``tolerances.scales``).
     kinds : sequence of str
         Primitive kinds to look for (a subset of ``KINDS``).
-    residual : bool
+    residual : bool or sequence of str
         On a clean mesh (``tolerances.noise == 0``), also fit the face patches the
-        selection left unlabelled (:func:`residual_surfaces`); they come last.
+        selection left unlabelled with these kinds (of ``RESIDUAL_KINDS``; True: both,
+        False: none; default cylinders, :data:`DEFAULT_RESIDUAL`) (:func:`residual_surfaces`);
+        they come last.
     deadline : float, optional
         ``time.time()`` after which no further RANSAC run starts (the first always
         runs); ``stats["runs"]`` says how many ran. For ``synthesize``'s ``timeout``.
@@ -102,6 +112,7 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
     runs = int(runs)
     if runs < 1:
         raise InputError(f"runs must be at least 1, got {runs}")
+    residual = residual_kinds(residual)
     kinds = tuple(kinds)
     unknown = [k for k in kinds if k not in KINDS]
     if unknown or not kinds:
@@ -164,7 +175,7 @@ def detect_surfaces(mesh: trimesh.Trimesh, *, seed=0, tolerances: Tolerances = T
     surfaces, labels = _finish(mesh, [merged[i] for i in selection.chosen], selection.labels, diag, tolerances)
     added = 0
     if residual and tolerances.noise == 0:
-        surfaces, labels, added = residual_surfaces(mesh, surfaces, labels, diag, tolerances)
+        surfaces, labels, added = residual_surfaces(mesh, surfaces, labels, diag, tolerances, kinds=residual)
     timings["refit"] = time.perf_counter() - tick
     timings["total"] = time.perf_counter() - start
 
@@ -232,7 +243,23 @@ def _finish(mesh, chosen: list[Candidate], labels: np.ndarray, diag: float, tole
     return out, out_labels
 
 
-def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerances: Tolerances):
+def residual_kinds(residual) -> tuple[str, ...]:
+    """The kinds the residual pass fits, from True (all), False/None (none) or kinds."""
+    if residual is True:
+        return RESIDUAL_KINDS
+    if residual is False or residual is None:
+        return ()
+    if isinstance(residual, str):
+        residual = (residual,)
+    kinds = tuple(dict.fromkeys(residual))
+    unknown = [k for k in kinds if k not in RESIDUAL_KINDS]
+    if unknown:
+        raise InputError(f"the residual pass fits {' and '.join(RESIDUAL_KINDS)}, not {', '.join(map(repr, unknown))}")
+    return tuple(k for k in RESIDUAL_KINDS if k in kinds)
+
+
+def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerances: Tolerances,
+                      kinds=RESIDUAL_KINDS):
     """Planes and cylinders fitted to the connected patches of faces no selected
     primitive explains, on clean meshes.
 
@@ -247,7 +274,8 @@ def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerance
     normals agree within the plane angle, else a cylinder when they are all
     perpendicular to one axis. A fit is kept when every vertex of the patch lies
     within ``_RESIDUAL_TOL`` of the diagonal; its faces are labelled with it (an
-    existing near-identical surface is reused).
+    existing near-identical surface is reused). Only fits of ``kinds`` are kept (a
+    plane-like patch is not tried as a cylinder).
 
     Returns
     -------
@@ -302,7 +330,7 @@ def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerance
             if np.all((bends > math.radians(0.5)) & (bends <= math.radians(tolerances.facet_angle)) & is_round):
                 continue  # facets of a round tessellation, bending smoothly into it all round
         found = _patch_fit(tri[comp].reshape(-1, 3), face_normals[comp], area[comp], tight, tolerances)
-        if found is None:
+        if found is None or found.kind not in kinds:
             continue
         if isinstance(found, Plane):
             outward = (area[comp, None] * face_normals[comp]).sum(axis=0)
@@ -353,4 +381,5 @@ def _patch_fit(points: np.ndarray, normals: np.ndarray, area: np.ndarray, tol: f
     return None
 
 
-__all__ = ["Detection", "detect_surfaces", "residual_surfaces", "DEFAULT_RUNS"]
+__all__ = ["Detection", "detect_surfaces", "residual_kinds", "residual_surfaces", "DEFAULT_RESIDUAL", "DEFAULT_RUNS",
+           "RESIDUAL_KINDS"]

@@ -41,7 +41,7 @@ from .regularize import regularize
 from .segment import segment_positive_cits
 from .solids import solid_candidates
 
-FRONTEND_VERSION = 3
+FRONTEND_VERSION = 4
 # Seed stream of the unseen-cell rounds (apart from the sampling's and from the
 # Monte Carlo checks', which draw from the bare seed).
 REFINE_STREAM = 11
@@ -95,12 +95,14 @@ class FrontendOptions:
         Detection tolerances (``geometry.tolerances``); default ``Tolerances()``.
     detect_runs : int, optional
         RANSAC runs of the detector; default the detector's.
-    residual_surfaces : bool
-        Also fit planes and cylinders to the small face patches the detector's
-        selection leaves unlabelled (:func:`.detect.residual_surfaces`; clean meshes).
-        Off by default: they are visible surfaces (160's cross holes, 162's pin ring),
-        but at the default sampling they make no CIT purer, and as literals and cuts
-        they cost synthesis (067: 17 -> 25 nodes, 068: 330 -> 365, 039: 157 -> 163).
+    residual_surfaces : bool or tuple of str
+        Kinds the detector fits to the small face patches its selection leaves
+        unlabelled (:func:`.detect.residual_surfaces`; clean meshes): True for planes
+        and cylinders, False for none, default cylinders only
+        (:data:`.detect.DEFAULT_RESIDUAL`). Cylinders are holes and fillets RANSAC's
+        support missed (160's two cross holes); the planes are mostly facets of round
+        tessellations, and as literals and cuts they cost synthesis (067: 17 -> 25
+        nodes, 068: 330 -> 365, 039: 157 -> 163).
     refine_rounds, refine_min_share : int, float
         After the auxiliary planes, up to ``refine_rounds`` rounds of as many uniform
         points as the box samples look for cells of the arrangement no sample reached
@@ -128,7 +130,7 @@ class FrontendOptions:
     impurity_threshold: float = 0.01
     tolerances: object | None = None
     detect_runs: int | None = None
-    residual_surfaces: bool = False
+    residual_surfaces: bool | tuple[str, ...] = ("cylinder",)
     refine_rounds: int = 0
     refine_min_share: float = 1e-4
 
