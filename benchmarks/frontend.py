@@ -185,10 +185,10 @@ def ground_truth(model_dir: Path, mesh, problem) -> dict:
     if missing:
         for patch in surface_faces(problem.surfaces, mesh, tol=GT_TOL * diag):
             on_found[patch] = True
-    patch_of = {id(truth[i]): patches[i] for i in keep}
+    patch_of = {truth[i]: patches[i] for i in keep}  # truth holds each surface once
     rows = []
     for s in missing:
-        patch = patch_of[id(s)]
+        patch = patch_of[s]
         share = float(area[patch].sum())
         rows.append({"kind": s.kind, **s.params(), "area_fraction": share / float(area.sum()),
                      "on_problem_surfaces": float(area[patch][on_found[patch]].sum()) / share})

@@ -25,7 +25,7 @@ from .ransac_fit import MIN_HALF_ANGLE, refit, to_surface
 from .sampling import SurfaceSamples, bbox_diagonal, facet_allowance, fitted_normals, sample_surface
 from .auxiliary import surface_faces
 from .selection import group_similar, select
-from .tolerances import KINDS, Tolerances
+from .tolerances import DEFAULT_RESIDUAL, KINDS, RESIDUAL_KINDS, Tolerances
 
 DEFAULT_RUNS = 3
 # The residual pass's fits must pass through a clean patch's vertices to this fraction
@@ -35,14 +35,6 @@ _RESIDUAL_TOL = 2e-4
 # round surfaces the selection left out carry about 1e-5 each (150), zero-area
 # slivers nothing; the surfaces it is for, 0.05% (162's ring) to 0.08% (160's holes).
 _RESIDUAL_MIN_AREA = 1e-4
-# Kinds the residual pass fits.
-RESIDUAL_KINDS = ("plane", "cylinder")
-# The detector's default: cylinders only. A patch that passes the cylinder test (at
-# least 4 facets, normals perpendicular to one axis and spread around it, every vertex
-# within _RESIDUAL_TOL) is a hole or a fillet RANSAC's support missed (160's cross
-# holes); the planes it finds are mostly single facets of round tessellations (067: 13,
-# 068: 8), which cost trees nodes (067: 17 -> 25) for no smaller error.
-DEFAULT_RESIDUAL = ("cylinder",)
 # Under noise, facets whose least height exceeds this many noise levels keep their normal.
 _RELIABLE_FACET = 8.0
 

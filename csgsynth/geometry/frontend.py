@@ -40,6 +40,7 @@ from .labels import label_points
 from .regularize import regularize
 from .segment import segment_positive_cits
 from .solids import solid_candidates
+from .tolerances import DEFAULT_RESIDUAL
 
 FRONTEND_VERSION = 4
 # Seed stream of the unseen-cell rounds (apart from the sampling's and from the
@@ -99,7 +100,7 @@ class FrontendOptions:
         Kinds the detector fits to the small face patches its selection leaves
         unlabelled (:func:`.detect.residual_surfaces`; clean meshes): True for planes
         and cylinders, False for none, default cylinders only
-        (:data:`.detect.DEFAULT_RESIDUAL`). Cylinders are holes and fillets RANSAC's
+        (:data:`.tolerances.DEFAULT_RESIDUAL`). Cylinders are holes and fillets RANSAC's
         support missed (160's two cross holes); the planes are mostly facets of round
         tessellations, and as literals and cuts they cost synthesis (067: 17 -> 25
         nodes, 068: 330 -> 365, 039: 157 -> 163).
@@ -130,7 +131,7 @@ class FrontendOptions:
     impurity_threshold: float = 0.01
     tolerances: object | None = None
     detect_runs: int | None = None
-    residual_surfaces: bool | tuple[str, ...] = ("cylinder",)
+    residual_surfaces: bool | tuple[str, ...] = DEFAULT_RESIDUAL
     refine_rounds: int = 0
     refine_min_share: float = 1e-4
 

@@ -174,30 +174,32 @@ def _merged_boxes(node: Union, region: _Region) -> Node:
     lows = np.array([f[1] for f in frames])
     highs = np.array([f[2] for f in frames])
 
-    def first(i: int, others: np.ndarray, i_first: bool) -> int | None:
-        """The first of ``others`` that joins with box ``i`` (as ``_joined(i, o)`` or ``_joined(o, i)``)."""
+    def first(i: int, others: np.ndarray, i_first: bool) -> tuple[int, Box] | None:
+        """The first of ``others`` that joins with box ``i`` (as ``_joined(i, o)`` or
+        ``_joined(o, i)``), and the joined box."""
         if not len(others):
             return None
         a, b = (np.full(len(others), i), others) if i_first else (others, np.full(len(others), i))
         for k in others[_maybe_joined(units[a], lows[a], highs[a], units[b], lows[b], highs[b], scale)]:
             pair = (merged[i], merged[k]) if i_first else (merged[k], merged[i])
-            if _joined(*pair, scale) is not None:
-                return int(k)
+            joined = _joined(*pair, scale)
+            if joined is not None:
+                return int(k), joined
         return None
 
     i = 0
     while i < len(merged) - 1:
-        j = first(i, np.arange(i + 1, len(merged)), True)
-        if j is None:
+        found = first(i, np.arange(i + 1, len(merged)), True)
+        if found is None:
             i += 1
             continue
-        merged[i] = _joined(merged[i], merged[j], scale)
+        j, merged[i] = found
         del merged[j]
         units, lows, highs = (np.delete(x, j, axis=0) for x in (units, lows, highs))
         units[i], lows[i], highs[i] = _frame(merged[i])
-        k = first(i, np.arange(i), False)
-        if k is not None:
-            i = k  # the scan from k finds (k, i) first: the pairs of k before i were not joinable
+        earlier = first(i, np.arange(i), False)
+        if earlier is not None:
+            i = earlier[0]  # the scan from it finds (it, i) first: its pairs before i were not joinable
     if len(merged) == len(boxes):
         return node
     taken = set(boxes)
@@ -213,8 +215,9 @@ def _maybe_joined(ua, lo_a, hi_a, ub, lo_b, hi_b, tol: float) -> np.ndarray:
     twice ``tol`` and some rounding), so that a pair it rejects :func:`_joined` would
     reject too; the pairs it keeps are confirmed by :func:`_joined` itself.
     """
+    parallel = 1 - 100 * PARALLEL_TOL - 1e-12
     match = np.abs(np.einsum("nik,njk->nij", ua, ub))
-    ok = np.all(match.max(axis=2) >= 1 - 100 * PARALLEL_TOL - 1e-12, axis=1)
+    ok = np.all(match.max(axis=2) >= parallel, axis=1)
     order = match.argmax(axis=2)
     rows = np.arange(len(ua))[:, None]
     sign = np.sign(np.einsum("nik,nik->ni", ua, ub[rows, order]))
@@ -228,7 +231,7 @@ def _maybe_joined(ua, lo_a, hi_a, ub, lo_b, hi_b, tol: float) -> np.ndarray:
     touch = ~((lo_b > hi_a + slack) | (lo_a > hi_b + slack))
     # Two extents equal and the third overlapping or touching (the order of a different
     # argmax on ties is not followed here: such a pair is kept, and _joined decides).
-    ties = (match >= 1 - 100 * PARALLEL_TOL - 1e-12).sum(axis=2).max(axis=1) > 1
+    ties = (match >= parallel).sum(axis=2).max(axis=1) > 1
     extents = (equal.sum(axis=1) >= 2) & np.all(equal | touch, axis=1)
     return ok & (inside | outside | extents | ties)
 
