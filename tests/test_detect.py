@@ -214,6 +214,32 @@ def test_unlabelled_patches_are_fitted_as_planes_and_cylinders():
     assert none == 0 and np.all(free < 0)
 
 
+def test_the_residual_pass_leaves_concave_partial_arcs_fillets_to_the_cits():
+    """A concave cylinder patch under 180 degrees (a cove, as 131's and 153's fillets) is
+    not added; a concave full arc (a hole) and convex partial arcs (rounded ends) are."""
+    import manifold3d
+
+    from csgsynth.geometry.detect import residual_surfaces
+    from detect_meshes import to_trimesh
+
+    slab = manifold3d.Manifold.cube([4.0, 4.0, 2.0], True)
+    cove = manifold3d.Manifold.cylinder(3.0, 1.0, 1.0, 96, True).translate([2.0, 2.0, 0.0])
+    hole = manifold3d.Manifold.cylinder(3.0, 0.5, 0.5, 96, True)
+    ends = manifold3d.Manifold.cylinder(3.0, 1.6, 1.6, 96, True)  # two convex 103-degree arcs
+    cases = {"cove and hole": (to_trimesh(slab - cove - hole), [0.5]),
+             "rounded ends": (to_trimesh(manifold3d.Manifold.cube([4.0, 2.0, 2.0], True) ^ ends), [1.6])}
+    for name, (solid, radii) in cases.items():
+        mesh, matrix = moved(solid, seed=4)
+        diag = float(np.linalg.norm(mesh.extents))
+        surfaces, labels, added = residual_surfaces(mesh, [], -np.ones(len(mesh.faces), int), diag, Tolerances(),
+                                                    kinds=("cylinder",))
+        assert [s.radius for s in surfaces] == pytest.approx(radii, rel=1e-3) and added == len(surfaces), name
+        # The cove's faces stay unlabelled: the points of its arc, 1 from the box's edge.
+        centres = trimesh.transform_points(mesh.triangles_center, np.linalg.inv(matrix))
+        on_cove = np.abs(np.hypot(centres[:, 0] - 2.0, centres[:, 1] - 2.0) - 1.0) < 1e-3
+        assert on_cove.any() == (name == "cove and hole") and np.all(labels[on_cove] < 0), name
+
+
 @pytest.mark.benchmark_data
 @pytest.mark.skipif(not (DATA / "162").is_dir(), reason="benchmark data not found")
 def test_small_visible_surfaces_of_162_and_160_are_detected():

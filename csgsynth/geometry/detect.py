@@ -35,6 +35,11 @@ _RESIDUAL_TOL = 2e-4
 # round surfaces the selection left out carry about 1e-5 each (150), zero-area
 # slivers nothing; the surfaces it is for, 0.05% (162's ring) to 0.08% (160's holes).
 _RESIDUAL_MIN_AREA = 1e-4
+# A concave cylinder patch spanning less than this arc (degrees) about its axis is a
+# fillet between two faces (131's and 153's, 60 degrees), not a hole (081's, 350) or a
+# boss (147's, convex): left to the CITs' majority labels, as RANSAC left it, since
+# modelling it costs a tree several nodes for a sliver of volume.
+_RESIDUAL_FILLET_ARC = 180.0
 # Under noise, facets whose least height exceeds this many noise levels keep their normal.
 _RELIABLE_FACET = 8.0
 
@@ -267,7 +272,8 @@ def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerance
     perpendicular to one axis. A fit is kept when every vertex of the patch lies
     within ``_RESIDUAL_TOL`` of the diagonal; its faces are labelled with it (an
     existing near-identical surface is reused). Only fits of ``kinds`` are kept (a
-    plane-like patch is not tried as a cylinder).
+    plane-like patch is not tried as a cylinder), and a concave cylinder patch spanning
+    under ``_RESIDUAL_FILLET_ARC`` about its axis (a fillet) is left unlabelled.
 
     Returns
     -------
@@ -324,6 +330,8 @@ def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerance
         found = _patch_fit(tri[comp].reshape(-1, 3), face_normals[comp], area[comp], tight, tolerances)
         if found is None or found.kind not in kinds:
             continue
+        if found.kind == "cylinder" and _is_fillet(found, tri[comp], face_normals[comp]):
+            continue
         if isinstance(found, Plane):
             outward = (area[comp, None] * face_normals[comp]).sum(axis=0)
             if float(np.dot(outward, found.normal)) < 0:
@@ -335,6 +343,24 @@ def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerance
             added += 1
         labels[comp] = index
     return surfaces, labels, added
+
+
+def _is_fillet(cylinder, triangles: np.ndarray, normals: np.ndarray) -> bool:
+    """Whether a cylinder patch is concave (its outward normals face the axis) and
+    spans less than ``_RESIDUAL_FILLET_ARC`` about it."""
+    point, axis = np.asarray(cylinder.point), np.asarray(cylinder.axis)
+    centres = triangles.mean(axis=1) - point
+    radial = centres - np.outer(centres @ axis, axis)
+    radial /= np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-300)
+    if float(np.einsum("ij,ij->i", radial, normals).mean()) >= 0:
+        return False  # convex: a boss or a rounded edge of material
+    vertices = triangles.reshape(-1, 3) - point
+    e1 = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    theta = np.sort(np.arctan2(vertices @ e2, vertices @ e1))
+    gaps = np.diff(np.r_[theta, theta[0] + 2 * math.pi])
+    return math.degrees(2 * math.pi - float(gaps.max())) < _RESIDUAL_FILLET_ARC
 
 
 def _patch_fit(points: np.ndarray, normals: np.ndarray, area: np.ndarray, tol: float, tolerances: Tolerances):

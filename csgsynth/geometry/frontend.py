@@ -42,7 +42,7 @@ from .segment import segment_positive_cits
 from .solids import solid_candidates
 from .tolerances import DEFAULT_RESIDUAL
 
-FRONTEND_VERSION = 4
+FRONTEND_VERSION = 5
 # Seed stream of the unseen-cell rounds (apart from the sampling's and from the
 # Monte Carlo checks', which draw from the bare seed).
 REFINE_STREAM = 11
