@@ -2,7 +2,8 @@
 
 For every model: surfaces per kind, auxiliary planes, solid candidates, CITs, positive
 CITs, impure-CIT volume fraction, segments and seconds per stage; the describability
-check (Algorithm 1's tree against the mesh, Monte Carlo on ``--mc`` seeded points);
+check (Algorithm 1's tree against the mesh, Monte Carlo on ``--mc`` seeded points; again
+with the unseen cells sampled, ``err%r``, and with Algorithm 1's terms grown, ``err%g``);
 for the 9 models with a ``csg.scad``, the ground-truth surfaces that bound the solid
 and are not matched by a problem surface (also with the detector's residual pass
 fitting planes too, not only cylinders);
@@ -37,12 +38,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from csgsynth.csg.evaluate import inside as tree_inside, node_count  # noqa: E402
 from csgsynth.csg.surfaces import Cone, Cylinder, Plane, Sphere, Torus  # noqa: E402
+from csgsynth.encodings.template import literals_from_problem  # noqa: E402
 from csgsynth.geometry.auxiliary import surface_faces  # noqa: E402
 from csgsynth.geometry.cit import match_signs, sign_matrix  # noqa: E402
 from csgsynth.geometry.frontend import FrontendOptions, build_problem, naive_inside  # noqa: E402
 from csgsynth.geometry.io import load_mesh  # noqa: E402
 from csgsynth.geometry.labels import label_points  # noqa: E402
+from csgsynth.synth.divide import greedy_cover  # noqa: E402
 
 MODELS = (
     "011 039 041 056 060 067 068 081 082 091 096 101 107 109 112 114 117 123 126 127 128 129 130 131 133 "
@@ -112,15 +116,16 @@ def error_cells(problem, points) -> tuple[float, float]:
     return float(np.mean(~seen)), float(np.mean(impure))
 
 
-def describability(problem, mesh, n: int, seed: int) -> dict:
+def describability(problem, mesh, n: int, seed: int, tree=None) -> dict:
     """Algorithm 1's error against the mesh on ``n`` seeded points of the box, with the
     share of the error within 0.5% of the diagonal of a round surface (tessellation)
-    and the shares in unsampled cells and impure CITs (:func:`error_cells`)."""
+    and the shares in unsampled cells and impure CITs (:func:`error_cells`); of
+    ``tree`` instead of Algorithm 1's when given."""
     rng = np.random.default_rng(seed)
     box = np.asarray(problem.bbox, float)
     pts = box[0] + rng.random((n, 3)) * (box[1] - box[0])
     truth = label_points(mesh, pts)
-    naive = naive_inside(problem, pts)
+    naive = naive_inside(problem, pts) if tree is None else tree_inside(tree, pts)
     wrong = np.flatnonzero(truth != naive)
     rounds = [s for s in problem.surfaces if s.kind in ROUND_KINDS]
     near_round = 0
@@ -136,6 +141,18 @@ def describability(problem, mesh, n: int, seed: int) -> dict:
         "error_impure_fraction": impure,
         "mc_points": n,
     }
+
+
+def grown_terms(problem, mesh, n: int, seed: int) -> dict:
+    """The describability check with Algorithm 1's terms grown: the greedy cover of the
+    positive CITs (``synth.divide.greedy_cover``: each term drops literals while it
+    covers no negative CIT), which reaches into cells no sample reached as the naive
+    union of full sign vectors cannot. Same surfaces, same CITs; its error is what the
+    surfaces can describe without resampling."""
+    clock = time.perf_counter()
+    cover = greedy_cover(problem, literals_from_problem(problem))
+    seconds = time.perf_counter() - clock
+    return {"nodes": node_count(cover), "seconds": seconds, **describability(problem, mesh, n, seed, tree=cover)}
 
 
 def row(mesh, result, mc: int, seed: int, reference_mesh=None) -> dict:
@@ -292,6 +309,7 @@ def main(argv=None) -> int:
             print(f"{model}: {results['errors'][model]}", flush=True)
             continue
         entry = row(mesh, result, args.mc, args.seed)
+        entry["greedy"] = grown_terms(result.problem, mesh, args.mc, args.seed + 1)
         # Algorithm 1 again once the cells no sample reached are sampled (the same
         # surfaces, refine_rounds on; off in the problem synthesis gets, see README).
         refined = build_problem(mesh, seed=args.seed, options=replace(options, refine_rounds=REFINE_ROUNDS),
@@ -351,7 +369,7 @@ def main(argv=None) -> int:
 HEADER = (
     f"{'model':<18}{'faces':>6} {'pl':>4}{'sp':>3}{'cy':>4}{'co':>3}{'to':>3}{'aux':>4}{'sol':>5}"
     f"{'CITs':>7}{'pos':>6}{'impV%':>7}{'seg':>5}{'err%':>7}{'rnd%':>5}"
-    f"{'det':>6}{'samp':>6}{'aux':>6}{'cit':>6}{'sol':>6}{'seg':>6}{'tot':>7}{'err%r':>7}  GT unmatched"
+    f"{'det':>6}{'samp':>6}{'aux':>6}{'cit':>6}{'sol':>6}{'seg':>6}{'tot':>7}{'err%r':>7}{'err%g':>7}  GT unmatched"
 )
 
 
@@ -368,7 +386,8 @@ def format_row(name: str, e: dict) -> str:
         f"{100 * e['rel_volume_error']:>7.3f}{100 * e['error_near_round_fraction']:>5.0f}"
         f"{t['detect']:>6.1f}{t['sample']:>6.1f}{t['auxiliary']:>6.1f}{t['cit']:>6.1f}{t['solids']:>6.1f}"
         f"{t['segment']:>6.1f}{t['total']:>7.1f}"
-        + (f"{100 * e['refined']['rel_volume_error']:>7.3f}" if "refined" in e else f"{'':>7}") + gt
+        + (f"{100 * e['refined']['rel_volume_error']:>7.3f}" if "refined" in e else f"{'':>7}")
+        + (f"{100 * e['greedy']['rel_volume_error']:>7.3f}" if "greedy" in e else f"{'':>7}") + gt
     )
 
 
@@ -417,6 +436,11 @@ def summary(results: dict) -> str:
             lines.append(f"with the unseen cells sampled (err%r, refine_rounds={REFINE_ROUNDS}): > 1%: {over_r or 'none'}"
                          + "".join(f"; {k} {100 * models[k]['error_near_round_fraction']:.0f}% near round surfaces"
                                    for k in over_r if k in models))
+        grown = {k: v["greedy"] for k, v in models.items() if "greedy" in v}
+        if grown:
+            over_g = {k: round(100 * v["rel_volume_error"], 3) for k, v in grown.items() if v["rel_volume_error"] > 0.01}
+            lines.append(f"with Algorithm 1's terms grown (err%g, the greedy cover of the positive CITs): > 1%: "
+                         f"{over_g or 'none'}; its slowest cover {max(v['seconds'] for v in grown.values()):.1f} s")
         gt = {k: v["gt_unmatched"] for k, v in models.items() if "gt_unmatched" in v}
         for k, missing in gt.items():
             for s in missing:

@@ -77,3 +77,27 @@ def test_unmatched_ground_truth_surfaces_say_where_they_bound_the_mesh(tmp_path)
     assert "1.7e-01 of the mesh area, 0% of it on problem surfaces" in bench.describe_unmatched(miss)
     # Every plane given: nothing unmatched.
     assert bench.ground_truth(tmp_path, mesh, SimpleNamespace(surfaces=tuple(planes)))["gt_unmatched"] == []
+
+
+def test_grown_terms_reach_the_cells_no_sample_reached():
+    """A cube cut in two by a distractor plane, the half beyond it left unsampled (its
+    CITs removed): Algorithm 1's union of full sign vectors misses that half, the greedy
+    cover's term drops the plane's literal (no negative CIT is on the far side inside
+    the cube) and describes the whole cube."""
+    from csgsynth.csg.mesh import to_trimesh
+    from csgsynth.csg.surfaces import Plane
+
+    cube = Leaf(Box.from_bounds((0, 0, 0), (2, 2, 2)))
+    problem = problem_from_tree(cube, n=20_000, seed=0, extra_surfaces=(Plane((1.0, 0.0, 0.0), 1.0),))
+    points = np.asarray(problem.points)
+    keep = ~(np.asarray(problem.labels, bool) & (points[:, 0] > 1.0))
+    cut = dataclasses.replace(problem, points=points[keep], signs=np.asarray(problem.signs)[keep],
+                              labels=np.asarray(problem.labels)[keep], counts=np.asarray(problem.counts)[keep],
+                              impurity=np.asarray(problem.impurity)[keep], segments=np.asarray(problem.segments)[keep])
+    mesh = to_trimesh(cube)
+    naive = bench.describability(cut, mesh, 100_000, 1)
+    assert abs(naive["rel_volume_error"] - 0.5) < 0.02 and naive["error_unsampled_fraction"] == 1.0
+    grown = bench.grown_terms(cut, mesh, 100_000, 1)
+    assert grown["rel_volume_error"] == 0.0 and grown["nodes"] >= 1
+    # On the full problem both are exact.
+    assert bench.describability(problem, mesh, 100_000, 1)["rel_volume_error"] == 0.0

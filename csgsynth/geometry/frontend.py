@@ -100,8 +100,9 @@ class FrontendOptions:
         Kinds the detector fits to the small face patches its selection leaves
         unlabelled (:func:`.detect.residual_surfaces`; clean meshes): True for planes
         and cylinders, False for none, default cylinders only
-        (:data:`.tolerances.DEFAULT_RESIDUAL`). Cylinders are holes and fillets RANSAC's
-        support missed (160's two cross holes); the planes are mostly facets of round
+        (:data:`.tolerances.DEFAULT_RESIDUAL`). Cylinders are holes and bosses RANSAC's
+        support missed (160's two cross holes; concave arcs under 180 degrees, fillets,
+        are left unlabelled); the planes are mostly facets of round
         tessellations, and as literals and cuts they cost synthesis (067: 17 -> 25
         nodes, 068: 330 -> 365, 039: 157 -> 163).
     refine_rounds, refine_min_share : int, float
