@@ -6,9 +6,13 @@ prints them beside the independent counts in ``published.json``; the mean is abo
 With ``--errors``, also each tree's relative volume error against the model's mesh,
 read as OpenSCAD draws it (``$fn = 12`` polygons) and with round primitives meshed finely
 (:func:`csgsynth.bench.inversecsg.inversecsg_tree_errors`): how close the counted
-trees are to the shapes they stand for.
+trees are to the shapes they stand for. With ``--cits``, each tree against our own
+problem of its model (the default front end, seed 0): our validity test, the CIT
+representatives it misclassifies and, of 10^6 seeded points in pure CITs, those it
+classifies against their CIT's label (:func:`csgsynth.bench.inversecsg.tree_validity`;
+our trees pass it by construction).
 
-    python benchmarks/count_nodes.py [--data ../shared/benchmarks/inversecsg] [--out benchmarks/results/count_nodes.json] [--errors]
+    python benchmarks/count_nodes.py [--data ../shared/benchmarks/inversecsg] [--out benchmarks/results/count_nodes.json] [--errors] [--cits]
 """
 
 from __future__ import annotations
@@ -54,12 +58,26 @@ def add_volume_errors(rows: list[dict], data: Path) -> None:
         r["rel_volume_error_round"] = errors.get("inversecsg_rel_volume_error_round")
 
 
+def add_cit_errors(rows: list[dict], data: Path) -> None:
+    """:func:`~csgsynth.bench.inversecsg.tree_validity` of each row's tree on our problem."""
+    from csgsynth.bench.inversecsg import benchmark_mesh, tree_validity
+    from csgsynth.geometry.frontend import build_problem
+
+    for r in rows:
+        start = time.perf_counter()
+        problem = build_problem(benchmark_mesh(data / r["model"])[0], seed=0).problem
+        r.update(tree_validity(read_scad(data / r["model"] / "sketch_final.scad"), problem))
+        r["cit_seconds"] = round(time.perf_counter() - start, 2)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="the inversecsg benchmark folder")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "count_nodes.json")
     parser.add_argument("--errors", action="store_true",
                         help="also the trees' volume errors against the meshes (about a minute)")
+    parser.add_argument("--cits", action="store_true",
+                        help="also each tree on our problem of its model: misclassified CITs (a few minutes)")
     args = parser.parse_args(argv)
     if not args.data.is_dir():
         print(f"count_nodes: no benchmark data at {args.data}", file=sys.stderr)
@@ -67,14 +85,18 @@ def main(argv: list[str] | None = None) -> int:
     rows = count_models(args.data)
     if args.errors:
         add_volume_errors(rows, args.data)
+    if args.cits:
+        add_cit_errors(rows, args.data)
     def pct(value) -> str:
         return "–" if value is None else f"{value:.2%}"
 
-    errors = " vol.err($fn) vol.err(round)" if args.errors else ""
+    errors = (" vol.err($fn) vol.err(round)" if args.errors else "") + ("   wrong CITs  wrong volume samples" if args.cits else "")
     print(f"{'model':>6} {'leaves':>7} {'ops':>5} {'nodes':>6} {'published':>9}  match{errors}")
     for r in rows:
         match = "yes" if r["nodes"] == r["published"] else "NO"
         extra = f" {pct(r['rel_volume_error']):>12} {pct(r['rel_volume_error_round']):>14}" if args.errors else ""
+        if args.cits:
+            extra += f" {r['cit_errors']:>5} / {r['cits']:<5} {r['volume_errors']:>7} / {r['volume_checked']:<7}"
         print(f"{r['model']:>6} {r['leaves']:>7} {r['ops']:>5} {r['nodes']:>6} {r['published']:>9}  {match:>5}{extra}")
     mean = sum(r["nodes"] for r in rows) / len(rows)
     mean_published = sum(r["published"] for r in rows) / len(rows)
@@ -85,6 +107,9 @@ def main(argv: list[str] | None = None) -> int:
         for key in ("rel_volume_error", "rel_volume_error_round"):
             off = [r["model"] for r in rows if (r[key] or 0) > 0.01]
             print(f"{key}: > 1% on {len(off)} models: {' '.join(off)}")
+    if args.cits:
+        exact = [r["model"] for r in rows if r["cit_errors"] == 0 and r["volume_errors"] == 0]
+        print(f"valid on our problem (every CIT and volume sample): {len(exact)} of {len(rows)} models: {' '.join(exact)}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     summary = {"models": rows, "mean_nodes": mean, "mean_published": mean_published, "matches": matches}
     args.out.write_text(json.dumps(summary, indent=1) + "\n")

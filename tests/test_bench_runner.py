@@ -146,3 +146,30 @@ def test_inversecsg_tree_errors_reads_the_program_as_drawn_and_with_fine_round_p
     errors = inversecsg_tree_errors(tmp_path, mesh)
     assert abs(errors["inversecsg_rel_volume_error"] - (1 - 3 / math.pi)) < 2e-3
     assert errors["inversecsg_rel_volume_error_round"] < 2e-3
+
+
+def test_tree_validity_counts_the_cits_and_volume_samples_a_tree_gets_wrong():
+    """A cube's problem against the cube itself (valid) and against the cube cut by
+    x <= 1: the CITs beyond the cut are wrong, and so are the volume samples in the
+    cube's far half (its share of the padded box)."""
+    import numpy as np
+
+    from csgsynth.bench.inversecsg import tree_validity
+    from csgsynth.csg.solids import Box
+    from csgsynth.csg.surfaces import Plane
+    from csgsynth.csg.tree import Leaf
+    from csgsynth.synth.testing import problem_from_tree
+
+    cube = Leaf(Box.from_bounds((0, 0, 0), (2, 2, 2)))
+    cut = Plane((1.0, 0.0, 0.0), 1.0)
+    problem = problem_from_tree(cube, n=20_000, seed=0, extra_surfaces=(cut,))
+    whole = tree_validity(cube, problem, volume_samples=100_000)
+    assert whole["cit_errors"] == 0 and whole["volume_errors"] == 0 and whole["cits"] == len(problem.labels)
+    assert whole["volume_checked"] == 100_000  # every cell of a box and a plane is sampled, all pure
+    half = tree_validity(cube & Leaf(cut), problem, volume_samples=100_000)
+    beyond = np.asarray(problem.labels, bool) & (np.asarray(problem.points)[:, 0] > 1.0)
+    assert half["cit_errors"] == int(beyond.sum()) > 0
+    # The wrong samples are the points of the box's far half: x in (1, 2], y, z in [0, 2].
+    lo, hi = np.asarray(problem.bbox)
+    share = (1.0 * 2 * 2) / np.prod(hi - lo)
+    assert abs(half["volume_errors"] / 100_000 - share) < 0.01

@@ -40,7 +40,6 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
     from ..csg.evaluate import node_count
     from ..csg.scad import read_scad
     from ..csg.serialize import dumps
-    from ..geometry.io import load_mesh
     from ..metrics import hausdorff_rel, rel_volume_error
     from ..synth.run import synthesize
 
@@ -49,13 +48,9 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
     for name, key in (("sketch_final.scad", "inversecsg_nodes"), ("csg.scad", "gt_nodes")):
         if (folder / name).exists():
             row[key] = node_count(read_scad(folder / name))
-    try:
-        mesh = load_mesh(folder / "csg_high_res.off")
-    except Exception:  # noqa: BLE001 - some benchmark meshes touch themselves along an edge
-        import trimesh
-
-        mesh = trimesh.load(folder / "csg_high_res.off", process=False, force="mesh")
-        row["mesh_note"] = "loaded without validation (non-manifold edges)"
+    mesh, note = benchmark_mesh(folder)
+    if note:
+        row["mesh_note"] = note
     start = time.perf_counter()
     result = synthesize(mesh, seed=seed, timeout=timeout, jobs=jobs, backend=backend, volume_samples=volume_samples,
                         scheduler=scheduler)
@@ -79,6 +74,20 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
         row["tree_path"] = str(Path("trees") / path.name)
     row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return row
+
+
+def benchmark_mesh(folder) -> tuple:
+    """A model's ``csg_high_res.off`` and a note: validated by ``load_mesh``, or, for the
+    meshes it refuses (some touch themselves along an edge), as trimesh reads it."""
+    from ..geometry.io import load_mesh
+
+    path = Path(folder) / "csg_high_res.off"
+    try:
+        return load_mesh(path), None
+    except Exception:  # noqa: BLE001 - some benchmark meshes touch themselves along an edge
+        import trimesh
+
+        return trimesh.load(path, process=False, force="mesh"), "loaded without validation (non-manifold edges)"
 
 
 def inversecsg_tree_errors(folder, mesh) -> dict:
@@ -108,6 +117,26 @@ def inversecsg_tree_errors(folder, mesh) -> dict:
             row[key] = float(rel_volume_error(tree, mesh, min_fragments=fragments))
         except Exception as exc:  # noqa: BLE001 - a metric failure is reported, not fatal
             row[key], row[f"{key}_error"] = None, f"{type(exc).__name__}: {exc}"
+    return row
+
+
+def tree_validity(tree, problem, *, volume_samples: int = 1_000_000, seed: int = 0) -> dict:
+    """Our validity test applied to any tree: the CIT representatives it classifies
+    against their label (``cit_errors`` of ``cits``) and, of ``volume_samples`` seeded
+    points, those in pure CITs it classifies against their CIT's label
+    (``volume_errors`` of ``volume_checked``; ``synth.run.volume_check``, the check
+    ``synthesize`` runs). Our trees pass it by construction; InverseCSG's were not
+    asked to (read with round primitives, as ``inside`` evaluates them)."""
+    import numpy as np
+
+    from ..csg.evaluate import inside
+    from ..synth.run import volume_check
+
+    labels = np.asarray(problem.labels, bool)
+    row = {"cit_errors": int(np.sum(inside(tree, problem.points) != labels)), "cits": int(len(labels))}
+    if volume_samples:
+        errors, checked, _ = volume_check(tree, problem, None, volume_samples, seed, mesh_samples=0)
+        row.update(volume_errors=errors, volume_checked=checked)
     return row
 
 

@@ -539,7 +539,8 @@ def volume_check(tree: Node, problem: Problem, mesh, n: int, seed: int, mesh_sam
         ``mesh_samples`` of those, samples whose tree value differs from the mesh's
         own inside test (nonzero where a CIT the front end saw as pure is not: a
         sampling limit of the front end, which no tree over these surfaces can fix;
-        a diagnostic, so a subset: the winding numbers cost most of the check).
+        a diagnostic, so a subset: the winding numbers cost most of the check; with
+        ``mesh_samples=0`` no mesh is needed and ``mesh_errors`` is 0).
     """
     from ..geometry.labels import label_points
 
@@ -553,7 +554,7 @@ def volume_check(tree: Node, problem: Problem, mesh, n: int, seed: int, mesh_sam
     values = inside(tree, pts)
     errors = int(np.sum(values != np.asarray(problem.labels)[cit]))
     few = slice(0, int(mesh_samples))
-    mesh_errors = int(np.sum(values[few] != label_points(mesh, pts[few])))
+    mesh_errors = int(np.sum(values[few] != label_points(mesh, pts[few]))) if mesh_samples > 0 else 0
     return errors, int(keep.sum()), mesh_errors
 
 
