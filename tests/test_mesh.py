@@ -205,3 +205,27 @@ def test_ground_truth_tree_matches_the_input_mesh(model):
         assert error > 0.01, f"153 now matches its mesh (error {error:.4f}); drop the expected mismatch"
         pytest.xfail(f"153's csg.scad differs from csg_high_res.off by {100 * error:.1f}% in volume")
     assert error < 0.01, f"{model}: volume {volume(tree):.4f} vs mesh {reference.volume:.4f}"
+
+
+def test_leaves_sharing_a_face_up_to_rounding_mesh_as_one_shell():
+    """Two boxes meeting on x = 0.3, each built from a centre and half extent (the
+    left one's face at 0.1 + 0.2 = 0.30000000000000004, the right one's at 0.5 - 0.2 =
+    0.3), and a capped
+    cylinder ending on that face from its start and height: the union is one closed
+    shell with the surface area of the solid, not two shells either side of a 1e-16
+    crack (169's tree had one over a whole face, 13% more area than its solid)."""
+    from csgsynth.csg.tree import Leaf
+
+    left = Box((0.1, 0.5, 0.5), ((0.2, 0, 0), (0, 0.5, 0), (0, 0, 0.5)))
+    right = Box((0.5, 0.5, 0.5), ((0.2, 0, 0), (0, 0.5, 0), (0, 0, 0.5)))
+    assert left.center[0] + left.axes[0][0] != right.center[0] - right.axes[0][0]  # the faces differ by rounding
+    solid = to_manifold(Leaf(left) | Leaf(right))
+    assert len(solid.decompose()) == 1 and solid.genus() == 0
+    assert solid.surface_area() == pytest.approx(2 * (0.8 * 1 + 0.8 * 1 + 1 * 1), rel=1e-12)
+    assert solid.volume() == pytest.approx(0.8, rel=1e-12)
+    # A rod along x ending 1e-16 short of the left box's face at -0.1: fused with it too.
+    end = -0.1 - 1e-16
+    assert end != left.center[0] - left.axes[0][0]
+    rod = CappedCone((-0.7, 0.5, 0.5), (1, 0, 0), end + 0.7, 0.3, 0.3, 64)
+    with_rod = to_manifold(Leaf(left) | Leaf(right) | Leaf(rod))
+    assert len(with_rod.decompose()) == 1 and with_rod.genus() == 0

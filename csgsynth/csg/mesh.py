@@ -29,6 +29,8 @@ from .surfaces import Cone, Cylinder, Plane, Sphere, Surface, Torus
 from .tree import Complement, Difference, Intersection, Leaf, Node, Union, walk
 
 BOUND_MARGIN = 0.1  # relative enlargement of the tree's bounds per side
+# Leaf vertex coordinates this close (relative to the leaves' extent) are made equal (``_snapped``).
+SNAP = 1e-9
 
 _OPS = {
     Union: manifold3d.OpType.Add,
@@ -75,11 +77,19 @@ def to_manifold(
     if clip.empty:
         return manifold3d.Manifold()
     floor = int(min_fragments or 0)
-    memo: dict[int, manifold3d.Manifold] = {}
-    for node in walk(tree):
+    nodes = list(walk(tree))
+    leaves = [node for node in nodes if isinstance(node, Leaf)]
+    solids = [_leaf_manifold(node.primitive, clip, default_fragments, floor) for node in leaves]
+    if bound is not None or any(isinstance(node, Complement) for node in nodes):
+        solids.append(clip.box())  # snapped with the leaves: complements and the clip use it
+    solids = _snapped(solids)
+    if len(solids) > len(leaves):
+        clip.set_box(solids.pop())
+    memo: dict[int, manifold3d.Manifold] = {id(node): solid for node, solid in zip(leaves, solids)}
+    for node in nodes:
         if isinstance(node, Leaf):
-            solid = _leaf_manifold(node.primitive, clip, default_fragments, floor)
-        elif isinstance(node, Complement):
+            continue
+        if isinstance(node, Complement):
             solid = clip.box() - memo[id(node.child)]
         else:
             kids = [memo[id(c)] for c in node.children]
@@ -170,10 +180,52 @@ class _Clip:
         self.used = True
         return self._box
 
+    def set_box(self, box: manifold3d.Manifold) -> None:
+        self._box = box
+
     def corners(self) -> np.ndarray:
         self.box()
         return np.array([[x, y, z] for x in (self.lo[0], self.hi[0]) for y in (self.lo[1], self.hi[1])
                          for z in (self.lo[2], self.hi[2])])
+
+
+def _snapped(solids: list[manifold3d.Manifold]) -> list[manifold3d.Manifold]:
+    """The leaves' meshes with every vertex coordinate within ``SNAP`` of the leaves'
+    extent of another leaf's (axis by axis) made equal to it.
+
+    Faces of two leaves that stand on one plane of the tree come out of different
+    float arithmetic (a box's centre and half extent, a cylinder's start and height)
+    and differ in the last bits; manifold3d's exact booleans then keep the gap between
+    them, a crack of 1e-15 that splits the solid into two shells touching over a whole
+    face (169: two shells, 13% more surface area than the solid has, all of it inside).
+    Snapping the coordinates makes such axis-aligned faces exactly coplanar, and the
+    union closes them; a leaf whose snapped mesh manifold3d refuses keeps its own."""
+    if len(solids) < 2:
+        return solids
+    meshes = [solid.to_mesh64() for solid in solids]
+    props = [np.array(mesh.vert_properties, dtype=np.float64) for mesh in meshes]
+    points = np.concatenate([p[:, :3] for p in props if len(p)]) if any(len(p) for p in props) else np.zeros((0, 3))
+    if not len(points):
+        return solids
+    tol = SNAP * max(float(np.ptp(points, axis=0).max()), 1e-300)
+    snapped = [p.copy() for p in props]
+    for axis in range(3):
+        values = np.unique(points[:, axis])
+        first = np.r_[True, np.diff(values) > tol]
+        representative = values[first][np.cumsum(first) - 1]
+        for p in snapped:
+            if len(p):
+                p[:, axis] = representative[np.searchsorted(values, p[:, axis])]
+    out = []
+    for solid, mesh, before, after in zip(solids, meshes, props, snapped):
+        if np.array_equal(before, after):
+            out.append(solid)
+            continue
+        moved = manifold3d.Manifold(manifold3d.Mesh64(vert_properties=np.ascontiguousarray(after),
+                                                      tri_verts=np.array(mesh.tri_verts, dtype=np.uint64, order="C")))
+        keep = moved.status() == manifold3d.Error.NoError and not moved.is_empty()
+        out.append(moved if keep else solid)
+    return out
 
 
 def _leaf_manifold(prim, clip: _Clip, default_fragments: int, floor: int) -> manifold3d.Manifold:
