@@ -58,7 +58,7 @@ def add_volume_errors(rows: list[dict], data: Path) -> None:
         r["rel_volume_error_round"] = errors.get("inversecsg_rel_volume_error_round")
 
 
-def add_cit_errors(rows: list[dict], data: Path) -> None:
+def add_validity(rows: list[dict], data: Path) -> None:
     """:func:`~csgsynth.bench.inversecsg.tree_validity` of each row's tree on our problem."""
     from csgsynth.bench.inversecsg import benchmark_mesh, tree_validity
     from csgsynth.geometry.frontend import build_problem
@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.errors:
         add_volume_errors(rows, args.data)
     if args.cits:
-        add_cit_errors(rows, args.data)
+        add_validity(rows, args.data)
     def pct(value) -> str:
         return "–" if value is None else f"{value:.2%}"
 

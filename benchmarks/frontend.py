@@ -125,8 +125,8 @@ def describability(problem, mesh, n: int, seed: int, tree=None) -> dict:
     box = np.asarray(problem.bbox, float)
     pts = box[0] + rng.random((n, 3)) * (box[1] - box[0])
     truth = label_points(mesh, pts)
-    naive = naive_inside(problem, pts) if tree is None else tree_inside(tree, pts)
-    wrong = np.flatnonzero(truth != naive)
+    values = naive_inside(problem, pts) if tree is None else tree_inside(tree, pts)
+    wrong = np.flatnonzero(truth != values)
     rounds = [s for s in problem.surfaces if s.kind in ROUND_KINDS]
     near_round = 0
     if rounds and len(wrong):

@@ -210,10 +210,10 @@ def test_ground_truth_tree_matches_the_input_mesh(model):
 def test_leaves_sharing_a_face_up_to_rounding_mesh_as_one_shell():
     """Two boxes meeting on x = 0.3, each built from a centre and half extent (the
     left one's face at 0.1 + 0.2 = 0.30000000000000004, the right one's at 0.5 - 0.2 =
-    0.3), and a capped
-    cylinder ending on that face from its start and height: the union is one closed
-    shell with the surface area of the solid, not two shells either side of a 1e-16
-    crack (169's tree had one over a whole face, 13% more area than its solid)."""
+    0.3), and a capped cylinder ending on a face from its start and height: the union
+    is one closed shell with the surface area of the solid, not two shells either side
+    of a 1e-16 crack (169's tree had one over a whole face, 13% more area than its
+    solid)."""
     from csgsynth.csg.tree import Leaf
 
     left = Box((0.1, 0.5, 0.5), ((0.2, 0, 0), (0, 0.5, 0), (0, 0, 0.5)))

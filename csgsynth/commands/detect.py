@@ -38,7 +38,8 @@ NOISE_HELP = ("expected vertex noise of the input as a fraction of its bounding-
 
 RESIDUAL_CHOICES = {"none": False, "cylinders": ("cylinder",), "all": True}
 RESIDUAL_HELP = ("what to fit to the small face patches the primitive selection leaves unlabelled, on clean "
-                 "meshes: cylinders (the default: small holes and bosses RANSAC missed; concave arcs under 180 degrees, fillets, are left), all (planes too: on "
+                 "meshes: cylinders (the default: small holes and bosses RANSAC missed; concave arcs under "
+                 "180 degrees, fillets, are left), all (planes too: on "
                  "tessellated round surfaces these are mostly single facets, and they cost nodes) or none")
 
 

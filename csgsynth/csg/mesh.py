@@ -190,8 +190,9 @@ class _Clip:
 
 
 def _snapped(solids: list[manifold3d.Manifold]) -> list[manifold3d.Manifold]:
-    """The leaves' meshes with every vertex coordinate within ``SNAP`` of the leaves'
-    extent of another leaf's (axis by axis) made equal to it.
+    """The leaves' meshes with their vertex coordinates snapped, axis by axis: values
+    that lie within ``SNAP`` of the leaves' extent of each other (in a chain, over
+    all the leaves' vertices) all take the least of them.
 
     Faces of two leaves that stand on one plane of the tree come out of different
     float arithmetic (a box's centre and half extent, a cylinder's start and height)
@@ -204,7 +205,8 @@ def _snapped(solids: list[manifold3d.Manifold]) -> list[manifold3d.Manifold]:
         return solids
     meshes = [solid.to_mesh64() for solid in solids]
     props = [np.array(mesh.vert_properties, dtype=np.float64) for mesh in meshes]
-    points = np.concatenate([p[:, :3] for p in props if len(p)]) if any(len(p) for p in props) else np.zeros((0, 3))
+    props = [p if len(p) else np.zeros((0, 3)) for p in props]
+    points = np.concatenate([p[:, :3] for p in props])
     if not len(points):
         return solids
     tol = SNAP * max(float(np.ptp(points, axis=0).max()), 1e-300)
@@ -214,8 +216,7 @@ def _snapped(solids: list[manifold3d.Manifold]) -> list[manifold3d.Manifold]:
         first = np.r_[True, np.diff(values) > tol]
         representative = values[first][np.cumsum(first) - 1]
         for p in snapped:
-            if len(p):
-                p[:, axis] = representative[np.searchsorted(values, p[:, axis])]
+            p[:, axis] = representative[np.searchsorted(values, p[:, axis])]
     out = []
     for solid, mesh, before, after in zip(solids, meshes, props, snapped):
         if np.array_equal(before, after):

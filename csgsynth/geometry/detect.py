@@ -345,6 +345,13 @@ def residual_surfaces(mesh, surfaces, labels: np.ndarray, diag: float, tolerance
     return surfaces, labels, added
 
 
+def _perpendicular(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors completing the unit ``axis`` to a right-handed frame."""
+    e1 = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(axis, e1)
+
+
 def _is_fillet(cylinder, triangles: np.ndarray, normals: np.ndarray) -> bool:
     """Whether a cylinder patch is concave (its outward normals face the axis) and
     spans less than ``_RESIDUAL_FILLET_ARC`` about it."""
@@ -355,9 +362,7 @@ def _is_fillet(cylinder, triangles: np.ndarray, normals: np.ndarray) -> bool:
     if float(np.einsum("ij,ij->i", radial, normals).mean()) >= 0:
         return False  # convex: a boss or a rounded edge of material
     vertices = triangles.reshape(-1, 3) - point
-    e1 = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
+    e1, e2 = _perpendicular(axis)
     theta = np.sort(np.arctan2(vertices @ e2, vertices @ e1))
     gaps = np.diff(np.r_[theta, theta[0] + 2 * math.pi])
     return math.degrees(2 * math.pi - float(gaps.max())) < _RESIDUAL_FILLET_ARC
@@ -381,9 +386,7 @@ def _patch_fit(points: np.ndarray, normals: np.ndarray, area: np.ndarray, tol: f
     axis = vt[-1]
     if np.max(np.abs(normals @ axis)) > math.sin(tolerances.angle("cylinder")) or sv[1] < 0.3 * sv[0]:
         return None
-    e1 = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
+    e1, e2 = _perpendicular(axis)
     uv = np.c_[points @ e1, points @ e2]
     # Algebraic circle fit: u^2 + v^2 = a u + b v + c.
     design = np.c_[uv, np.ones(len(uv))]

@@ -33,8 +33,9 @@ RESIDUAL_KINDS = ("plane", "cylinder")
 # Its default: cylinders only. A patch that passes the cylinder test (at least 4
 # facets, normals perpendicular to one axis and spread around it, every vertex within
 # the pass's tolerance) is a hole, boss or fillet RANSAC's support missed (160's cross
-# holes; the pass keeps no fillet, a concave arc under 180 degrees); the planes it finds are mostly single facets of round tessellations (067: 13,
-# 068: 8), which cost trees nodes (067: 17 -> 25) for no smaller error.
+# holes; the pass keeps no fillet, a concave arc under 180 degrees); the planes it
+# finds are mostly single facets of round tessellations (067: 13, 068: 8), which cost
+# trees nodes (067: 17 -> 25) for no smaller error.
 DEFAULT_RESIDUAL = ("cylinder",)
 ROUND_KINDS = ("sphere", "cylinder", "cone", "torus")
 
