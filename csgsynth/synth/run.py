@@ -510,11 +510,25 @@ def _finish(raw: Node, problem: Problem, minimizer, seed: int, budget, solid_lea
     return _Finished(tree, (node_count(raw), simplified, optimized), optimization)
 
 
+# Rounds of clip absorption and contraction after the first contraction: each
+# absorbed clip can leave planes and boxes of one frame side by side for the next
+# contraction (081: 87 -> 85 -> 83 nodes).
+CLIP_ROUNDS = 4
+
+
 def _contracted(tree: Node, problem: Problem) -> Node:
-    """``tree`` with its planes gathered into solid leaves, if that keeps every CIT's label."""
+    """``tree`` with its planes gathered into solid leaves and its clips absorbed
+    (:func:`~csgsynth.synth.clip.absorb_clips`), if that keeps every CIT's label."""
+    from .clip import absorb_clips
     from .contract import contract_solids
 
     candidate = _bounded(contract_solids(tree, problem.bbox), problem)
+    for _ in range(CLIP_ROUNDS):
+        absorbed = absorb_clips(candidate)
+        if node_count(absorbed) >= node_count(candidate):
+            break
+        again = _bounded(contract_solids(absorbed, problem.bbox), problem)
+        candidate = again if node_count(again) < node_count(absorbed) else absorbed
     if node_count(candidate) < node_count(tree) and np.array_equal(inside(candidate, problem.points), problem.labels):
         return candidate
     return tree
