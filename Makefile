@@ -47,6 +47,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/frontend.py --data $(DATA) --models --noise-models 011 096 145 160 \
 		--levels 0.0025 0.005 0.01 0.02 --out benchmarks/results/frontend_noise.json
 	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 150 --task-time-limit 290
+	$(PY) benchmarks/lower_bound.py --data $(DATA) --time 600
 	for part in inflated shipped qubo qubo-random report; do $(PY) benchmarks/minimizers.py $$part --data $(DATA) || exit 1; done
 	$(PY) benchmarks/bsh.py --data $(DATA)
 	$(PY) benchmarks/bsh.py --trees benchmarks/results/trees --out benchmarks/results/bsh.ours.json

@@ -26,6 +26,7 @@ COMMAND_MODULES = (
     "inflate",
     "backends",
     "synthesize",
+    "bound",
     "bsh",
     "bench",
     "report",

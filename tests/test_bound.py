@@ -78,3 +78,20 @@ def test_bad_requests_are_input_errors():
         node_lower_bound(problem, 0)
     with pytest.raises(InputError, match="more than 10 distinct"):
         solid_vocabulary(problem, max_columns=10)
+
+
+def test_cli_proves_a_tree_minimal_and_rejects_bad_input(tmp_path, capsys):
+    from csgsynth.cli import main
+    from csgsynth.csg.serialize import dumps
+
+    problem = problem_from_tree(BOSS, n=20000, seed=5)
+    problem.save(tmp_path / "problem.json")
+    (tmp_path / "boss.json").write_text(dumps(BOSS))
+    assert main(["bound", str(tmp_path / "problem.json"), "--tree", str(tmp_path / "boss.json")]) == 0
+    out = capsys.readouterr().out
+    assert "0 of" in out and "at least 3 leaves, 5 nodes: proven" in out and "is minimal" in out
+    assert main(["bound", str(tmp_path / "problem.json"), "--max-leaves", "3"]) == 0
+    assert "a tree of 3 leaves (5 nodes) fits every CIT" in capsys.readouterr().out
+    assert main(["bound", str(tmp_path / "problem.json"), "--time", "0"]) == 2
+    assert main(["bound", str(tmp_path / "missing.stl")]) == 2
+    assert main(["bound", str(tmp_path / "problem.json"), "--max-leaves", "0"]) == 2
