@@ -10,7 +10,8 @@ all are refuted, our tree is minimal over the vocabulary. The table says whether
 InverseCSG's count (its ``sketch_final.scad``, our counter) is among the refuted ones:
 then no tree of its size over our surfaces is valid on the shape.
 
-By default the models where InverseCSG's tree is smaller than ours.
+By default the models where InverseCSG's tree is smaller than ours. Rows of models
+not run again stay in ``--out``.
 
     python benchmarks/lower_bound.py [--data ../shared/benchmarks/inversecsg] [--models 011 169 | all]
         [--time 600] [--trees benchmarks/results/trees] [--out benchmarks/results/lower_bound.json]
@@ -45,7 +46,8 @@ def bound_model(folder: Path, ours: int, *, time_limit: float, seed: int = 0) ->
     from csgsynth.synth.bound import solid_vocabulary
     from csgsynth.synth.cegis import cegis
 
-    row: dict = {"model": folder.name, "ours": ours, "inversecsg": node_count(read_scad(folder / "sketch_final.scad"))}
+    row: dict = {"model": folder.name, "ours": ours, "inversecsg": node_count(read_scad(folder / "sketch_final.scad")),
+                 "time_limit": time_limit}
     start = time.perf_counter()
     problem = build_problem(benchmark_mesh(folder)[0], seed=seed).problem
     row["cits"] = len(problem.labels)
@@ -116,8 +118,14 @@ def main(argv=None) -> int:
         refuted = "–" if "lower_nodes" not in r else (f"yes ({r['inversecsg_refuted_after'] or 0:.1f} s)" if r["inversecsg_refuted"] else "no")
         print(f"{m:>6} {r['ours']:>5} {r['inversecsg']:>6} {r['cits']:>5} {r.get('columns', '–'):>6} "
               f"{r.get('lower_nodes', '–'):>9}  {refuted:>14}  {r['status']} ({r['seconds']:.0f} s)", flush=True)
+    # Rows of other models already in the file stay (each row records its time limit).
+    kept = []
+    if args.out.exists():
+        done = {r["model"] for r in rows}
+        kept = [r for r in json.loads(args.out.read_text()).get("models", []) if r["model"] not in done]
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"time_limit": args.time, "models": rows}, indent=1) + "\n")
+    merged = sorted(kept + rows, key=lambda r: r["model"])
+    args.out.write_text(json.dumps({"models": merged}, indent=1) + "\n")
     return 0
 
 

@@ -44,6 +44,36 @@ def test_flatten_dedup_and_absorption_shrink_known_redundancy():
     assert isinstance(normalize(Intersection(box, Complement(ball))), Difference)
 
 
+def test_a_complement_in_a_union_becomes_a_subtrahend():
+    # B ∩ (X ∪ ¬S) = B − (S − X) and A − ¬P = A ∩ P: one node fewer each, same solid.
+    box = Leaf(Box.cube(4, center=True))
+    slab = Leaf(Box.cube([6, 6, 1], center=True))
+    rod = Leaf(CappedCone((0, 0, -3), (0, 0, 1), 6, 0.5, 0.5))
+    ball = Leaf(Ball((1, 1, 1), 1.5))
+    cases = [
+        Intersection(box, Union(rod, Complement(slab))),
+        Intersection(box, ball, Union(rod, Complement(slab)), Union(ball, Complement(rod))),
+        Difference(box, Complement(ball)),
+        Difference(box, rod, Complement(ball)),
+        Union(rod, Complement(slab), Complement(ball)),
+    ]
+    for tree in cases:
+        out = normalize(tree)
+        assert np.array_equal(inside(out, POINTS), inside(tree, POINTS)), tree
+        compound = [n for n in _walk(out) if isinstance(n, Complement) and not isinstance(n.child, Leaf)]
+        if not isinstance(tree, Union):
+            assert node_count(out) < node_count(tree), tree
+            assert not compound and not [n for n in _walk(out) if isinstance(n, Complement)]
+        else:
+            assert node_count(out) <= node_count(tree) and len(compound) == 1  # one complement for both
+
+
+def _walk(tree):
+    from csgsynth.csg.tree import walk
+
+    return list(walk(tree))
+
+
 def test_recognize_solids_replaces_the_six_box_planes():
     box = Box.cube([2, 3, 4], center=True)
     cyl = CappedCone((0, 0, -3), (0, 0, 1), 6, 0.5, 0.5)

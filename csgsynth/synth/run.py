@@ -517,10 +517,12 @@ CLIP_ROUNDS = 4
 
 
 def _contracted(tree: Node, problem: Problem) -> Node:
-    """``tree`` with its planes gathered into solid leaves and its clips absorbed
-    (:func:`~csgsynth.synth.clip.absorb_clips`), if that keeps every CIT's label."""
+    """``tree`` with its planes gathered into solid leaves, its clips absorbed
+    (:func:`~csgsynth.synth.clip.absorb_clips`) and the result normalized (complements
+    folded into differences), if that is smaller and keeps every CIT's label."""
     from .clip import absorb_clips
     from .contract import contract_solids
+    from .simplify import normalize
 
     candidate = _bounded(contract_solids(tree, problem.bbox), problem)
     for _ in range(CLIP_ROUNDS):
@@ -529,6 +531,10 @@ def _contracted(tree: Node, problem: Problem) -> Node:
             break
         again = _bounded(contract_solids(absorbed, problem.bbox), problem)
         candidate = again if node_count(again) < node_count(absorbed) else absorbed
+    candidate = normalize(candidate)  # complements the factoring left (never more nodes)
+    plain = normalize(tree)
+    if node_count(plain) < node_count(candidate):
+        candidate = plain
     if node_count(candidate) < node_count(tree) and np.array_equal(inside(candidate, problem.points), problem.labels):
         return candidate
     return tree

@@ -211,6 +211,11 @@ def _normalize_node(node: Node, kids: list[Node]) -> Node:
             return EMPTY
         if not rest:
             return first
+        kept = [c for c in rest if not (isinstance(c, Complement) and not _is_halfspace_leaf(c.child))]
+        if len(kept) < len(rest):  # A - ¬P = A ∩ P, one node fewer
+            taken = [c.child for c in rest if c not in kept]
+            first = _normalize_node(Intersection(first, *taken), [first, *taken])
+            return Difference(first, *kept) if kept else first
         return Difference(first, *rest)
     raise TypeError(f"unknown node type {type(node).__name__}")  # pragma: no cover
 
@@ -230,13 +235,18 @@ def _intersection_with_complements(children: list[Node]) -> Node:
 
 
 def _union_of_complements(children: list[Node]) -> Node:
-    """De Morgan ``¬A ∪ ¬B = ¬(A ∩ B)`` when at least two children are compound complements."""
+    """De Morgan: ``¬A ∪ ¬B = ¬(A ∩ B)`` and ``X ∪ ¬A = ¬(A − X)``, one complement node
+    for all the compound complements among the children. Never more nodes; the
+    complement of a difference is then free wherever an intersection or a difference
+    takes it as an operand (``B ∩ (X ∪ ¬A) = B − (A − X)``, one node fewer)."""
     negated = [c.child for c in children if isinstance(c, Complement) and not _is_halfspace_leaf(c.child)]
-    if len(negated) < 2:
+    if not negated:
         return Union(*children)
     rest = [c for c in children if not (isinstance(c, Complement) and not _is_halfspace_leaf(c.child))]
-    merged = Complement(Intersection(*negated))
-    return Union(*rest, merged) if rest else merged
+    inner = negated[0] if len(negated) == 1 else Intersection(*negated)
+    if not rest:
+        return Complement(inner) if len(negated) > 1 else Union(*children)
+    return Complement(Difference(inner, *rest))
 
 
 # ---------------------------------------------------------------- factoring
