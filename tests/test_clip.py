@@ -128,3 +128,21 @@ def test_a_plane_of_the_frame_becomes_the_clip_cut_by_it(normal, offset):
     out = absorb_clips(tree)
     assert node_count(out) == node_count(tree) - 2
     _same_everywhere(tree, out)
+
+
+def test_a_cuboid_minus_a_cuboid_that_leaves_a_cuboid_is_that_cuboid():
+    block = Leaf(Box.from_bounds([0, 0, 0], [4, 2, 1]))
+    end = Leaf(Box.from_bounds([3, -1, -1], [9, 3, 2]))  # spans y and z, reaches past x = 4
+    hole = Leaf(CappedCone((1, 1, -1), (0, 0, 1), 3, 0.3, 0.3))
+    tree = Difference(block, end, hole)
+    out = absorb_clips(tree)
+    assert node_count(out) == node_count(tree) - 2
+    _same_everywhere(tree, out)
+    kept = [
+        Leaf(Box.from_bounds([1.5, -1, -1], [2.5, 3, 2])),  # a slot through the middle: two pieces
+        Leaf(Box.from_bounds([3, 0.5, -1], [9, 3, 2])),  # spans only z
+        Leaf(_rotated_box(0.3, (3.0, 3.0, 3.0), (6.0, 1.0, 0.5))),  # another frame
+    ]
+    for cutter in kept:
+        tree = Difference(block, cutter)
+        assert absorb_clips(tree) == tree, cutter

@@ -9,7 +9,9 @@ along one of its axes gets the clip's faces as caps, a plane of its frame become
 the clip cut by that plane, and a solid already inside needs nothing; a difference
 passes the clip to its first operand, an intersection to any one operand, a union to
 all of them. Then the clip and its intersection node go (model 130: the box around a
-union of ten terms, two of them infinite cylinders).
+union of ten terms, two of them infinite cylinders). The same frame arithmetic cuts a
+cuboid by a cuboid of its frame that spans it on two axes and reaches past one end on
+the third: the difference is one cuboid (068, 039: slabs cut off blocks).
 
 Every rewrite here is exact, not only at the samples: the new tree is the same solid
 as the old one everywhere (up to the rounding of the recomputed faces, and solids
@@ -177,7 +179,9 @@ def clipped(node: Node, clip: _Clip, count: NodeCounter) -> Node | None:
 def absorb_clips(tree: Node) -> Node:
     """``tree`` with every intersection of a cuboid leaf and other operands rewritten
     as those operands with one of them taking the cuboid (:func:`clipped`), where
-    that saves nodes. Bottom-up; the result is the same solid."""
+    that saves nodes, and every cuboid minus a cuboid of its frame that leaves a
+    cuboid written as that cuboid (:func:`_cut`). Bottom-up; the result is the same
+    solid."""
     count = NodeCounter()
     out: dict[int, Node] = {}
     for node in walk(tree):
@@ -185,8 +189,50 @@ def absorb_clips(tree: Node) -> Node:
         new = node if all(k is c for k, c in zip(kids, node.children)) else type(node)(*kids)
         if isinstance(node, Intersection):
             new = _absorbed(new, count)
+        elif isinstance(node, Difference):
+            new = _cut_difference(new)
         out[id(node)] = new
     return out[id(tree)]
+
+
+def _cut_difference(node: Difference) -> Node:
+    first, *rest = node.children
+    if not (isinstance(first, Leaf) and isinstance(first.primitive, Box) and first.primitive.is_cuboid(1e-9)):
+        return node
+    box, kept = first.primitive, []
+    for r in rest:
+        cut = _cut(box, r.primitive) if isinstance(r, Leaf) and isinstance(r.primitive, Box) else None
+        if cut is None:
+            kept.append(r)
+        else:
+            box = cut
+    if len(kept) == len(rest):
+        return node
+    return Difference(Leaf(box), *kept) if kept else Leaf(box)
+
+
+def _cut(box: Box, cutter: Box) -> Box | None:
+    """``box − cutter`` when ``cutter`` is a cuboid of ``box``'s frame that spans it on two
+    axes and reaches past one end on the third (the rest is a cuboid), else None."""
+    if not cutter.is_cuboid(1e-9):
+        return None
+    clip = _Clip(box)
+    units, lo, hi = _frame(cutter)
+    if not np.all(np.abs(clip.units @ units.T).max(axis=1) >= 1 - PARALLEL_TOL):
+        return None
+    c_lo, c_hi = _extents(cutter, clip)
+    spans = (c_lo <= clip.lo + clip.tol) & (c_hi >= clip.hi - clip.tol)
+    if spans.sum() != 2:
+        return None
+    k = int(np.flatnonzero(~spans)[0])
+    new_lo, new_hi = clip.lo.copy(), clip.hi.copy()
+    if c_lo[k] <= clip.lo[k] + clip.tol < c_hi[k]:
+        new_lo[k] = c_hi[k]
+    elif c_lo[k] < clip.hi[k] - clip.tol <= c_hi[k]:
+        new_hi[k] = c_lo[k]
+    else:
+        return None  # a slot through the middle, or nothing cut
+    return clip.box_of(new_lo, new_hi)
 
 
 def _absorbed(node: Intersection, count: NodeCounter) -> Node:
