@@ -110,7 +110,18 @@ def main(argv=None) -> int:
             print(f"lower_bound: no tree for {' '.join(missing)} in {args.trees}", file=sys.stderr)
             return 2
         models = args.models
-    rows = []
+    rows: list[dict] = []
+
+    def save() -> None:
+        """After every model, so an interrupted run keeps what it measured; the file's
+        rows of other models stay (each row records its time limit)."""
+        done = {r["model"] for r in rows}
+        kept = [] if not args.out.exists() else [
+            r for r in json.loads(args.out.read_text()).get("models", []) if r["model"] not in done]
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        merged = sorted(kept + rows, key=lambda r: r["model"])
+        args.out.write_text(json.dumps({"models": merged}, indent=1) + "\n")
+
     print(f"{'model':>6} {'ours':>5} {'InvCSG':>6} {'CITs':>5} {'vocab':>6} {'proven >=':>9}  {'InvCSG refuted':>14}  status")
     for m in models:
         r = bound_model(args.data / m, ours[m], time_limit=args.time)
@@ -118,14 +129,7 @@ def main(argv=None) -> int:
         refuted = "–" if "lower_nodes" not in r else (f"yes ({r['inversecsg_refuted_after'] or 0:.1f} s)" if r["inversecsg_refuted"] else "no")
         print(f"{m:>6} {r['ours']:>5} {r['inversecsg']:>6} {r['cits']:>5} {r.get('columns', '–'):>6} "
               f"{r.get('lower_nodes', '–'):>9}  {refuted:>14}  {r['status']} ({r['seconds']:.0f} s)", flush=True)
-    # Rows of other models already in the file stay (each row records its time limit).
-    kept = []
-    if args.out.exists():
-        done = {r["model"] for r in rows}
-        kept = [r for r in json.loads(args.out.read_text()).get("models", []) if r["model"] not in done]
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    merged = sorted(kept + rows, key=lambda r: r["model"])
-    args.out.write_text(json.dumps({"models": merged}, indent=1) + "\n")
+        save()
     return 0
 
 
