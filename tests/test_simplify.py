@@ -22,6 +22,14 @@ def test_normalize_is_a_set_identity_and_never_grows(tree):
 
 
 @settings(max_examples=30)
+@given(trees(max_leaves=10))
+def test_folding_complements_is_a_set_identity_and_never_grows(tree):
+    out = normalize(tree, fold_complements=True)
+    assert node_count(out) <= node_count(normalize(tree))
+    assert np.array_equal(inside(out, POINTS), inside(tree, POINTS))
+
+
+@settings(max_examples=30)
 @given(trees(max_leaves=10), st.integers(0, 2**16))
 def test_simplify_keeps_labels_and_never_grows(tree, seed):
     points = np.random.default_rng(seed).uniform(-6, 6, (300, 3))
@@ -58,7 +66,8 @@ def test_a_complement_in_a_union_becomes_a_subtrahend():
         Union(rod, Complement(slab), Complement(ball)),
     ]
     for tree in cases:
-        out = normalize(tree)
+        assert normalize(tree) == normalize(tree, fold_complements=False)  # off by default
+        out = normalize(tree, fold_complements=True)
         assert np.array_equal(inside(out, POINTS), inside(tree, POINTS)), tree
         compound = [n for n in _walk(out) if isinstance(n, Complement) and not isinstance(n.child, Leaf)]
         if not isinstance(tree, Union):

@@ -133,7 +133,7 @@ def test_solid_leaves_gather_planes_without_changing_the_solid():
     planes = synthesize(mesh, seed=0, timeout=60, volume_samples=0, solid_leaves=False, greedy_path=False, merge=False)
     problem = solid.problem
     assert np.array_equal(inside(solid.tree, problem.points), problem.labels)
-    assert solid.metrics["nodes_before_contract"] == planes.metrics["nodes"]
+    assert solid.metrics["nodes_before_contract"] == planes.metrics["nodes_before_fold"]
     assert solid.metrics["nodes"] < planes.metrics["nodes"]
     pts = np.random.default_rng(3).uniform(problem.bbox[0], problem.bbox[1], (100_000, 3))
     assert np.array_equal(inside(solid.tree, pts), inside(planes.tree, pts))

@@ -72,11 +72,14 @@ class Result:
         if m.get("nodes_before_contract", contracted) != contracted:
             lines.append(f"planes into box / cylinder leaves: {m['nodes_before_contract']} -> {contracted} nodes")
         merge = self.info.get("merge") or {}
+        merged = m.get("nodes_before_fold", m["nodes"])
         if merge:
-            lines.append(f"term merging: {contracted} -> {m['nodes']} nodes ({len(merge.get('subtrees', []))} subtrees "
+            lines.append(f"term merging: {contracted} -> {merged} nodes ({len(merge.get('subtrees', []))} subtrees "
                          f"re-solved, {len(merge.get('merged', []))} merges, "
                          f"{merge.get('tried', 0)} attempts in {merge.get('seconds', 0):.1f} s"
                          + (", stopped at the time limit" if merge.get("stopped") else "") + ")")
+        if merged != m["nodes"]:
+            lines.append(f"complements folded into differences: {merged} -> {m['nodes']} nodes")
         if "rel_volume_error" in m:
             lines.append(f"rel. volume error {m['rel_volume_error']:.4%}  hausdorff {m.get('hausdorff_rel', float('nan')):.4%}")
         if self.fallback_segments:

@@ -25,7 +25,7 @@ from .divide import (DivideOptions, box_minus, complement_cover, divide_and_conq
                      segment_groups, swapped_problem)
 from .naive import naive_tree
 from .result import Result
-from .simplify import simplify
+from .simplify import normalize, simplify
 
 # Fewest HAC segments for which ``synthesize`` sends the parts to a Dask scheduler it is
 # given. In benchmarks/results/inversecsg.jobs1.jsonl the 17 models with fewer segments
@@ -342,6 +342,11 @@ def synthesize(
             tree = merged
         merge_info = {**merge_report.to_json(), "after": node_count(tree)}
         timing["merge"] = time.perf_counter() - clock
+    before_fold = node_count(tree)
+    folded = normalize(tree, fold_complements=True)  # the finished tree's compound complements
+    if node_count(folded) < node_count(tree) and np.array_equal(inside(folded, problem.points), problem.labels):
+        report("simplify", f"{node_count(tree)} -> {node_count(folded)} nodes: complements folded into differences")
+        tree = folded
     clock = time.perf_counter()
     cit_errors = int(np.sum(inside(tree, problem.points) != problem.labels))
     volume_errors, checked, mesh_errors = (0, 0, 0)
@@ -363,6 +368,7 @@ def synthesize(
         "nodes_before_optimize": counts[1],
         "nodes_before_contract": counts[2],
         "nodes_before_merge": before_merge,
+        "nodes_before_fold": before_fold,
         "valid": cit_errors == 0 and volume_errors == 0,
         "cit_errors": cit_errors,
         "volume_samples": checked,
@@ -517,12 +523,11 @@ CLIP_ROUNDS = 4
 
 
 def _contracted(tree: Node, problem: Problem) -> Node:
-    """``tree`` with its planes gathered into solid leaves, its clips absorbed
-    (:func:`~csgsynth.synth.clip.absorb_clips`) and the result normalized (complements
-    folded into differences), if that is smaller and keeps every CIT's label."""
+    """``tree`` with its planes gathered into solid leaves and its clips absorbed
+    (:func:`~csgsynth.synth.clip.absorb_clips`), if that is smaller and keeps every
+    CIT's label."""
     from .clip import absorb_clips
     from .contract import contract_solids
-    from .simplify import normalize
 
     candidate = _bounded(contract_solids(tree, problem.bbox), problem)
     for _ in range(CLIP_ROUNDS):
@@ -531,10 +536,6 @@ def _contracted(tree: Node, problem: Problem) -> Node:
             break
         again = _bounded(contract_solids(absorbed, problem.bbox), problem)
         candidate = again if node_count(again) < node_count(absorbed) else absorbed
-    candidate = normalize(candidate)  # complements the factoring left (never more nodes)
-    plain = normalize(tree)
-    if node_count(plain) < node_count(candidate):
-        candidate = plain
     if node_count(candidate) < node_count(tree) and np.array_equal(inside(candidate, problem.points), problem.labels):
         return candidate
     return tree

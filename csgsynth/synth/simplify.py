@@ -157,17 +157,24 @@ def _is_halfspace_leaf(node: Node) -> bool:
     return isinstance(node, Leaf) and isinstance(node.primitive, Surface)
 
 
-def normalize(tree: Node) -> Node:
-    """Apply the label-free set identities bottom-up (see the module docstring)."""
+def normalize(tree: Node, *, fold_complements: bool = False) -> Node:
+    """Apply the label-free set identities bottom-up (see the module docstring).
+
+    ``fold_complements``: also write ``X ∪ ¬A`` as ``¬(A − X)`` and ``A − ¬P`` as
+    ``A ∩ P`` (:func:`_union_of_complements`), one node fewer wherever an intersection
+    then takes the complement as a subtrahend. Meant for a finished tree: the passes
+    between do better on the unfolded form (in the benchmark, folding inside the
+    pipeline moved as many models up as down).
+    """
     memo: dict[int, Node] = {}
     for node in walk(tree):
         kids = [memo[id(c)] for c in node.children]
-        memo[id(node)] = _normalize_node(node, kids)
+        memo[id(node)] = _normalize_node(node, kids, fold_complements)
     result = memo[id(tree)]
     return result if node_count(result) <= node_count(tree) else tree
 
 
-def _normalize_node(node: Node, kids: list[Node]) -> Node:
+def _normalize_node(node: Node, kids: list[Node], fold: bool = False) -> Node:
     if isinstance(node, Leaf):
         return node
     if isinstance(node, Complement):
@@ -200,7 +207,7 @@ def _normalize_node(node: Node, kids: list[Node]) -> Node:
             return children[0]
         if kind is Intersection:
             return _intersection_with_complements(children)
-        return _union_of_complements(children)
+        return _union_of_complements(children, fold)
     if isinstance(node, Difference):
         first = kids[0]
         rest = [c for c in dict.fromkeys(_flat(Union, kids[1:])) if c is not EMPTY]
@@ -212,9 +219,9 @@ def _normalize_node(node: Node, kids: list[Node]) -> Node:
         if not rest:
             return first
         kept = [c for c in rest if not (isinstance(c, Complement) and not _is_halfspace_leaf(c.child))]
-        if len(kept) < len(rest):  # A - ¬P = A ∩ P, one node fewer
+        if fold and len(kept) < len(rest):  # A - ¬P = A ∩ P, one node fewer
             taken = [c.child for c in rest if c not in kept]
-            first = _normalize_node(Intersection(first, *taken), [first, *taken])
+            first = _normalize_node(Intersection(first, *taken), [first, *taken], fold)
             return Difference(first, *kept) if kept else first
         return Difference(first, *rest)
     raise TypeError(f"unknown node type {type(node).__name__}")  # pragma: no cover
@@ -234,13 +241,14 @@ def _intersection_with_complements(children: list[Node]) -> Node:
     return Intersection(*children)
 
 
-def _union_of_complements(children: list[Node]) -> Node:
-    """De Morgan: ``¬A ∪ ¬B = ¬(A ∩ B)`` and ``X ∪ ¬A = ¬(A − X)``, one complement node
-    for all the compound complements among the children. Never more nodes; the
-    complement of a difference is then free wherever an intersection or a difference
-    takes it as an operand (``B ∩ (X ∪ ¬A) = B − (A − X)``, one node fewer)."""
+def _union_of_complements(children: list[Node], fold: bool = False) -> Node:
+    """De Morgan ``¬A ∪ ¬B = ¬(A ∩ B)`` when at least two children are compound
+    complements; with ``fold`` also ``X ∪ ¬A = ¬(A − X)``, one complement node for all
+    the compound complements among the children. Never more nodes; the complement of
+    a difference is then free wherever an intersection or a difference takes it as an
+    operand (``B ∩ (X ∪ ¬A) = B − (A − X)``, one node fewer)."""
     negated = [c.child for c in children if isinstance(c, Complement) and not _is_halfspace_leaf(c.child)]
-    if not negated:
+    if not negated or (len(negated) < 2 and not fold):
         return Union(*children)
     rest = [c for c in children if not (isinstance(c, Complement) and not _is_halfspace_leaf(c.child))]
     inner = negated[0] if len(negated) == 1 else Intersection(*negated)
