@@ -183,9 +183,9 @@ def solid_vocabulary(problem: Problem, *, max_columns: int = MAX_COLUMNS) -> Voc
                 for interval, ends in _intervals(directions[d_index][1]):
                     value = column if interval is None else column & interval
                     grown.setdefault(np.packbits(value).tobytes(), (value, used + tuple((d_index, *e) for e in ends)))
+                if len(grown) > max_columns:  # checked as it grows: the product can be huge
+                    raise InputError(f"the solid vocabulary has more than {max_columns} distinct columns")
             partial = list(grown.values())
-            if len(partial) > max_columns:
-                raise InputError(f"the solid vocabulary has more than {max_columns} distinct columns")
         for column, used in partial:
             add(column, lambda used=used: _conjunction([halfspace(*u) for u in used]))
     for j, surface in enumerate(problem.surfaces):
