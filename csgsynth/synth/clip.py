@@ -82,11 +82,16 @@ def _extents(prim, clip: _Clip) -> tuple[np.ndarray, np.ndarray] | None:
     if isinstance(prim, (Ring, Torus)):
         lo, hi = _disc_extents(np.asarray(prim.center), np.asarray(prim.axis), prim.major_radius, u)
         return lo - prim.minor_radius, hi + prim.minor_radius
-    box = bounds(Leaf(prim))
+    return _bounds_extents(bounds(Leaf(prim)), clip)
+
+
+def _bounds_extents(box, clip: _Clip) -> tuple[np.ndarray, np.ndarray] | None:
+    """Extents along the clip's axes of an axis-aligned ``(2, 3)`` box (None if unbounded)."""
     if box is None or not np.all(np.isfinite(box)):
         return None
-    corners = np.array([[box[i, 0], box[j, 1], box[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)]) @ u.T
-    return corners.min(axis=0), corners.max(axis=0)
+    corners = np.array([[box[i, 0], box[j, 1], box[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    t = corners @ clip.units.T
+    return t.min(axis=0), t.max(axis=0)
 
 
 def _clipped_leaf(leaf: Leaf, clip: _Clip) -> Node | None:
@@ -167,12 +172,9 @@ def clipped(node: Node, clip: _Clip, count: NodeCounter) -> Node | None:
             new = clipped(kids[i], clip, count)
             if new is not None:
                 return Intersection(*kids[:i], new, *kids[i + 1:])
-        box = bounds(node)
-        if box is not None and np.all(np.isfinite(box)):
-            corners = np.array([[box[i, 0], box[j, 1], box[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-            t = corners @ clip.units.T
-            if clip.holds(t.min(axis=0), t.max(axis=0)):
-                return node
+        extents = _bounds_extents(bounds(node), clip)
+        if extents is not None and clip.holds(*extents):
+            return node
     return None  # a complement, a constant, or nothing took the clip
 
 

@@ -344,8 +344,8 @@ def synthesize(
         timing["merge"] = time.perf_counter() - clock
     before_fold = node_count(tree)
     folded = normalize(tree, fold_complements=True)  # the finished tree's compound complements
-    if node_count(folded) < node_count(tree) and np.array_equal(inside(folded, problem.points), problem.labels):
-        report("simplify", f"{node_count(tree)} -> {node_count(folded)} nodes: complements folded into differences")
+    if node_count(folded) < before_fold and np.array_equal(inside(folded, problem.points), problem.labels):
+        report("simplify", f"{before_fold} -> {node_count(folded)} nodes: complements folded into differences")
         tree = folded
     clock = time.perf_counter()
     cit_errors = int(np.sum(inside(tree, problem.points) != problem.labels))
