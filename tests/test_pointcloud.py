@@ -131,3 +131,73 @@ def test_a_scan_of_a_benchmark_mesh_gives_a_describable_problem(model):
     result = pointcloud.build_problem_from_points(points, seed=0)
     assert result.stats["detection_noise"] == pointcloud.RECONSTRUCTION_NOISE
     assert describability_error(result.problem, mesh, n=200_000, seed=1) <= 0.03
+
+
+def _box_distance(points, half):
+    """Distance of ``points`` to the surface of the box [-half, half]."""
+    q = np.abs(points) - half
+    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    inside = np.minimum(np.max(q, axis=1), 0.0)
+    return np.abs(outside + inside)
+
+
+@pytest.mark.scan
+@pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
+def test_snapping_puts_the_poisson_surface_back_on_the_sampled_box():
+    half = np.array([1.0, 1.5, 2.0])
+    box = trimesh.creation.box(2 * half)
+    points, _ = trimesh.sample.sample_surface(box, 10_000, seed=0)
+    scan = pointcloud.scan_surface(points)
+    raw = pointcloud.reconstruct_surface(points, snap=False)
+    assert np.array_equal(np.asarray(pointcloud.snap_to_points(raw, points, scan.normals).vertices),
+                          np.asarray(scan.mesh.vertices))
+    assert scan.mesh.is_watertight and scan.mesh.volume > 0
+    # away from the edges (rounded by the solve) the snapped vertices lie on the faces,
+    # closer than the solve's own vertices
+    v, r = np.asarray(scan.mesh.vertices), np.asarray(raw.vertices)
+    flat = np.sum(np.abs(r) > half - 0.2, axis=1) == 1
+    assert flat.sum() > 100
+    assert np.median(_box_distance(v[flat], half)) < 1e-6
+    assert np.median(_box_distance(r[flat], half)) > 10 * np.median(_box_distance(v[flat], half))
+
+
+@pytest.mark.scan
+@pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
+def test_the_points_winding_number_labels_a_box_sharper_than_its_poisson_surface():
+    from csgsynth.geometry.labels import label_points
+
+    half = np.array([1.0, 1.5, 2.0])
+    points, _ = trimesh.sample.sample_surface(trimesh.creation.box(2 * half), 10_000, seed=0)
+    scan = pointcloud.scan_surface(points)
+    q = np.random.default_rng(3).uniform(-1.3 * half, 1.3 * half, (100_000, 3))
+    truth = np.all(np.abs(q) <= half, axis=1)
+    from_points = scan.labels(q)
+    raw = pointcloud.reconstruct_surface(points, snap=False)
+    wrong_points = np.count_nonzero(from_points != truth)
+    assert wrong_points / truth.sum() <= 0.01
+    # the unsnapped Poisson surface rounds the box's edges: more points wrong
+    assert wrong_points < np.count_nonzero(label_points(raw, q) != truth)
+    # normals given inward come out outward (the surface's volume decides)
+    flipped = pointcloud.scan_surface(points, -scan.normals)
+    assert np.allclose(flipped.normals, scan.normals, atol=1e-12)
+    assert np.count_nonzero(flipped.labels(q) != from_points) <= 10
+
+
+def test_given_normals_of_the_wrong_shape_are_refused():
+    points = np.random.default_rng(0).uniform(0, 1, (500, 3))
+    with pytest.raises(InputError, match="normals"):
+        pointcloud.oriented_normals(points, np.ones((499, 3)))
+    with pytest.raises(InputError, match="normals"):
+        pointcloud.oriented_normals(points, np.full((500, 3), np.nan))
+
+
+def test_a_given_labeler_labels_the_volume_samples():
+    """build_problem's ``labeler`` replaces the mesh's inside test: a labeler that says
+    "outside" everywhere gives no positive CIT."""
+    from csgsynth.geometry.frontend import build_problem
+
+    box = trimesh.creation.box((2.0, 3.0, 4.0))
+    normal = build_problem(box, seed=0).problem
+    assert np.any(normal.labels)
+    empty = build_problem(box, seed=0, labeler=lambda pts: np.zeros(len(pts), bool)).problem
+    assert not np.any(empty.labels)

@@ -7,20 +7,26 @@ A point cloud has no inside; the route to a Problem is:
    (open3d's tangent-plane propagation), unless the file has normals;
 3. screened Poisson reconstruction (open3d) of a closed surface, flipped outward if
    its volume is negative, cleaned to a single closed component;
-4. the same front end as for meshes on that surface: detection, CIT labels by its
-   winding number. The surface rounds sharp edges and ripples, so detection treats
-   it as a mesh with vertex noise of :data:`RECONSTRUCTION_NOISE` of the diagonal
-   (unless the options give their own tolerances). Measured on 20,000 points sampled
-   from benchmark meshes 011, 096 and 145 (Algorithm 1's error against the mesh):
-   2.0%, 4.6% and 4.0% at 0.2%; 2.5%, 2.3% and 2.8% at 0.5%; with a clean mesh's
-   tolerances 096 gave 498 surfaces and 49%. The Poisson surface itself is 0.9%,
-   3.1% and 2.2% off the mesh.
+4. every vertex of the surface moved onto the tangent plane of its nearest point
+   (:func:`snap_to_points`: the Poisson solve smooths flat regions off the samples);
+5. the same front end as for meshes on that surface, with the volume samples labelled
+   by the points' own winding number (:class:`Scan`; the surface rounds edges, the
+   points do not). The surface still rounds sharp edges, so detection treats it as a
+   mesh with vertex noise of :data:`RECONSTRUCTION_NOISE` of the diagonal (unless the
+   options give their own tolerances). Measured on 20,000 points sampled from
+   benchmark meshes 011, 096 and 145 (seed 0; Algorithm 1's error against the mesh,
+   200,000 points): 2.2%, 0.3% and 2.2%; with the surface's own labels and no snapping
+   2.6%, 2.2% and 3.0% (and 3.04% on 145 on another machine: the solve's rounding
+   differs between CPUs); with a clean mesh's tolerances 096 gave 498 surfaces and 49%.
+   The Poisson surface itself is 0.9%, 3.1% and 2.2% off the mesh, the points'
+   winding number 0.5%, 2.3% and 1.8%.
 
 Without open3d installed every entry point raises an InputError naming the extra.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,8 +36,11 @@ from ..errors import InputError
 POINT_CLOUD_FORMATS = ("ply", "pcd", "xyz")
 MIN_POINTS = 100
 # Vertex noise (fraction of the diagonal) the detector assumes on a Poisson surface of
-# octree depth 8 (see the module docstring).
+# octree depth DEFAULT_DEPTH (see the module docstring).
 RECONSTRUCTION_NOISE = 0.005
+DEFAULT_DEPTH = 8
+# Neighbours whose disc gives a point's share of the surface (point winding numbers).
+AREA_NEIGHBOURS = 8
 SCAN_EXTRA_MESSAGE = (
     "point-cloud input needs the optional [scan] extra (open3d): "
     "pip install 'csgsynth[scan]'  (or: pip install open3d)"
@@ -114,7 +123,26 @@ def check_points(points) -> np.ndarray:
     return pts
 
 
-def reconstruct_surface(points, normals=None, *, neighbours: int = 30, depth: int = 8):
+def oriented_normals(points, normals=None, *, neighbours: int = 30) -> np.ndarray:
+    """Unit normals of ``points``: ``normals`` when given, else estimated from the
+    ``neighbours`` nearest points and oriented consistently (open3d's tangent-plane
+    propagation; consistent, not necessarily outward)."""
+    pts = check_points(points)
+    if normals is not None:
+        given = np.asarray(normals, dtype=float)
+        if given.shape != pts.shape or not np.all(np.isfinite(given)):
+            raise InputError(f"normals must be finite and of shape {pts.shape}, got {given.shape}")
+        length = np.linalg.norm(given, axis=1, keepdims=True)
+        return given / np.where(length > 0, length, 1.0)
+    o3d = require_open3d()
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=int(neighbours)))
+    cloud.orient_normals_consistent_tangent_plane(int(neighbours))
+    return np.asarray(cloud.normals, dtype=float).copy()
+
+
+def reconstruct_surface(points, normals=None, *, neighbours: int = 30, depth: int = DEFAULT_DEPTH,
+                        snap: bool = True):
     """Closed triangle mesh through ``points`` by screened Poisson reconstruction.
 
     Parameters
@@ -126,22 +154,75 @@ def reconstruct_surface(points, normals=None, *, neighbours: int = 30, depth: in
         Neighbours for normal estimation and orientation.
     depth : int
         Octree depth of the Poisson solve (8: cells of 1/256 of the extent).
+    snap : bool
+        Move the vertices onto the points' tangent planes (:func:`snap_to_points`).
 
     Returns
     -------
     mesh : trimesh.Trimesh
         Closed, outward-oriented (the largest closed component is kept).
     """
+    return scan_surface(points, normals, neighbours=neighbours, depth=depth, snap=snap).mesh
+
+
+@dataclass(frozen=True)
+class Scan:
+    """A point cloud closed by :func:`scan_surface`.
+
+    ``mesh`` is the Poisson surface (detection runs on it); ``points``, ``normals``
+    (outward, as the surface's orientation says) and ``areas`` (the share of the
+    surface each point stands for) give :meth:`labels`, the inside test of the
+    points themselves.
+    """
+
+    mesh: object
+    points: np.ndarray
+    normals: np.ndarray
+    areas: np.ndarray
+
+    def winding_numbers(self, query, *, chunk: int = 200_000) -> np.ndarray:
+        """Winding number of the oriented points at ``query`` (Barill et al. 2018,
+        libigl's ``fast_winding_number`` for point clouds): about 1 inside, 0 outside."""
+        import igl
+
+        q = np.asarray(query, dtype=float)
+        if len(q) == 0:
+            return np.zeros(0)
+        p = np.ascontiguousarray(self.points)
+        n = np.ascontiguousarray(self.normals)
+        a = np.ascontiguousarray(self.areas)
+        return np.concatenate([igl.fast_winding_number(p, n, a, np.ascontiguousarray(q[i : i + chunk]))
+                               for i in range(0, len(q), chunk)])
+
+    def labels(self, query) -> np.ndarray:
+        """Inside test of ``query`` by the points' winding number at 1/2 (sharper than
+        the Poisson surface, which rounds edges; figures in the module docstring)."""
+        return self.winding_numbers(query) >= 0.5
+
+
+def point_areas(points, *, neighbours: int = AREA_NEIGHBOURS) -> np.ndarray:
+    """Surface area each point stands for: the disc out to its ``neighbours``-th
+    nearest neighbour shared by that many points (density-adaptive)."""
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(points, dtype=float)
+    k = min(int(neighbours), len(pts) - 1)
+    distance, _ = cKDTree(pts).query(pts, k=k + 1)
+    return np.pi * distance[:, -1] ** 2 / k
+
+
+def scan_surface(points, normals=None, *, neighbours: int = 30, depth: int = DEFAULT_DEPTH, snap: bool = True,
+                 progress=None) -> Scan:
+    """Close a point cloud: Poisson surface (see :func:`reconstruct_surface`) and the
+    points' own inside test, announced on ``progress``."""
     import trimesh
 
     pts = check_points(points)
     o3d = require_open3d()
+    (progress or (lambda stage, message: None))("reconstruct", f"Poisson reconstruction of {len(pts)} points")
+    normal = oriented_normals(pts, normals, neighbours=neighbours)
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-    if normals is None:
-        cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=int(neighbours)))
-        cloud.orient_normals_consistent_tangent_plane(int(neighbours))
-    else:
-        cloud.normals = o3d.utility.Vector3dVector(np.asarray(normals, dtype=float))
+    cloud.normals = o3d.utility.Vector3dVector(normal)
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
         # One thread: PoissonRecon's parallel accumulation rounds differently from run
         # to run, and the same points gave other surfaces (011's problem: 2.1% to 2.8% off).
@@ -152,17 +233,34 @@ def reconstruct_surface(points, normals=None, *, neighbours: int = 30, depth: in
         raise InputError("Poisson reconstruction of the point cloud is not a closed surface")
     mesh = max(parts, key=lambda p: abs(float(p.volume)))
     # Propagated normals are only consistent, not outward: a negative volume means
-    # the whole surface came out inside-out.
+    # the whole surface came out inside-out, and so were the normals.
     if float(mesh.volume) < 0:
         mesh.invert()
-    return mesh
+        normal = -normal
+    if snap:
+        mesh = snap_to_points(mesh, pts, normal)
+    return Scan(mesh=mesh, points=pts, normals=normal, areas=point_areas(pts))
 
 
-def scan_surface(points, normals=None, *, depth: int = 8, progress=None):
-    """:func:`reconstruct_surface` of checked ``points``, announced on ``progress``."""
-    pts = check_points(points)
-    (progress or (lambda stage, message: None))("reconstruct", f"Poisson reconstruction of {len(pts)} points")
-    return reconstruct_surface(pts, normals, depth=depth)
+def snap_to_points(mesh, points, normals):
+    """``mesh`` with every vertex moved onto the tangent plane of its nearest point.
+
+    Poisson reconstruction smooths: its surface lies off flat regions by a fraction of
+    an octree cell and rounds edges. Projecting each vertex along the nearest point's
+    normal puts it back on the sampled surface (a vertex moves by at most its distance
+    to that point; the connectivity stays, so the mesh stays closed). Measured on
+    20,000 points of benchmark meshes 011, 096 and 145 (volume samples labelled by the
+    points' winding number either way), Algorithm 1's error went from 2.6%, 2.1% and
+    2.5% unsnapped to 2.2%, 0.3% and 2.2%.
+    """
+    import trimesh
+    from scipy.spatial import cKDTree
+
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    _, nearest = cKDTree(points).query(vertices)
+    n = normals[nearest]
+    offset = np.einsum("ij,ij->i", vertices - points[nearest], n)
+    return trimesh.Trimesh(vertices - offset[:, None] * n, np.asarray(mesh.faces), process=False)
 
 
 def scan_options(options=None):
@@ -179,7 +277,8 @@ def scan_options(options=None):
     return options
 
 
-def build_problem_from_points(points, normals=None, *, seed: int = 0, options=None, progress=None, depth: int = 8):
+def build_problem_from_points(points, normals=None, *, seed: int = 0, options=None, progress=None,
+                              depth: int = DEFAULT_DEPTH):
     """Point cloud -> closed surface -> :func:`~.frontend.build_problem`.
 
     ``options.tolerances`` None (the default): detection assumes vertex noise of
@@ -193,10 +292,10 @@ def build_problem_from_points(points, normals=None, *, seed: int = 0, options=No
     """
     from .frontend import build_problem
 
-    mesh = scan_surface(points, normals, depth=depth, progress=progress)
+    scan = scan_surface(points, normals, depth=depth, progress=progress)
     options = scan_options(options)
-    result = build_problem(mesh, seed=seed, options=options, progress=progress)
-    result.stats["reconstruction_faces"] = int(len(mesh.faces))
+    result = build_problem(scan.mesh, seed=seed, options=options, progress=progress, labeler=scan.labels)
+    result.stats["reconstruction_faces"] = int(len(scan.mesh.faces))
     result.stats["detection_noise"] = float(options.tolerances.noise)
     return result
 
@@ -210,6 +309,11 @@ __all__ = [
     "is_point_cloud_file",
     "read_point_cloud",
     "check_points",
+    "DEFAULT_DEPTH",
+    "Scan",
+    "oriented_normals",
+    "point_areas",
+    "snap_to_points",
     "reconstruct_surface",
     "scan_surface",
     "scan_options",

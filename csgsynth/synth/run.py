@@ -75,7 +75,7 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
     """
     if isinstance(model, Problem):
         return model, None, {}, {}
-    mesh = None
+    mesh = labeler = None
     if isinstance(model, (str, Path)):
         path = Path(model)
         if path.suffix.lower() == ".json" and path.is_file():
@@ -90,7 +90,8 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
         if is_point_cloud_file(path):
             from ..geometry.pointcloud import read_point_cloud, scan_options, scan_surface
 
-            mesh = scan_surface(*read_point_cloud(path), progress=progress)
+            scan = scan_surface(*read_point_cloud(path), progress=progress)
+            mesh, labeler = scan.mesh, scan.labels
             frontend_options = scan_options(frontend_options)
         else:
             from ..geometry.io import load_model
@@ -103,7 +104,7 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
     from ..geometry.frontend import FrontendOptions, build_problem
 
     front = build_problem(mesh, seed=seed, options=frontend_options or FrontendOptions(), progress=progress,
-                          deadline=deadline, cutoff=cutoff)
+                          deadline=deadline, cutoff=cutoff, labeler=labeler)
     return front.problem, mesh, dict(front.timings), dict(front.stats)
 
 
