@@ -29,11 +29,6 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = ROOT.parent / "shared" / "benchmarks" / "inversecsg"
 
 
-def refuted_times(log) -> dict[int, float]:
-    """Leaf count -> seconds into the run when CEGIS refuted it (from ``CegisResult.log``)."""
-    return {leaves: seconds for leaves, _, answer, seconds in log if answer is False}
-
-
 def bound_model(folder: Path, ours: int, *, time_limit: float, seed: int = 0) -> dict:
     """One row: the vocabulary, the proven bound, when InverseCSG's count was refuted."""
     import numpy as np
@@ -43,8 +38,7 @@ def bound_model(folder: Path, ours: int, *, time_limit: float, seed: int = 0) ->
     from csgsynth.csg.scad import read_scad
     from csgsynth.errors import InputError
     from csgsynth.geometry.frontend import build_problem
-    from csgsynth.synth.bound import solid_vocabulary
-    from csgsynth.synth.cegis import cegis
+    from csgsynth.synth.bound import node_lower_bound, solid_vocabulary
 
     row: dict = {"model": folder.name, "ours": ours, "inversecsg": node_count(read_scad(folder / "sketch_final.scad")),
                  "time_limit": time_limit}
@@ -57,24 +51,16 @@ def bound_model(folder: Path, ours: int, *, time_limit: float, seed: int = 0) ->
         row.update(status="not attempted", reason=str(exc), seconds=round(time.perf_counter() - start, 2))
         return row
     row["columns"] = vocab.values.shape[1]
-    target = ours // 2  # leaves L with 2L - 1 < ours
-    result = cegis(vocab.values, np.asarray(problem.labels, bool), np.asarray(problem.counts, float),
-                   max_leaves=target, time_limit=time_limit, seed=seed)
-    refuted = refuted_times(result.log)
-    lower = result.leaves if result.solved else result.proven_lower
-    row.update(lower_leaves=lower, lower_nodes=2 * lower - 1, samples=result.samples,
-               status={"solved": "smaller tree found", "too_large": "ours minimal"}.get(result.status, "timeout"),
-               inversecsg_refuted=row["inversecsg"] < 2 * lower - 1,
-               inversecsg_refuted_after=refuted.get((row["inversecsg"] + 1) // 2),  # its leaves, 2L - 1 nodes
-               refuted=refuted, seconds=round(time.perf_counter() - start, 2))
-    if result.solved:
-        from csgsynth.encodings.template import program_tree
-        from csgsynth.synth.contract import contract_solids
-
-        tree = vocab.nodes[result.literal] if result.program is None else program_tree(vocab.nodes, result.program)
-        tree = contract_solids(tree, problem.bbox)
-        row["found_nodes"] = node_count(tree)
-        row["found_cit_errors"] = int(np.sum(inside(tree, problem.points) != problem.labels))
+    # leaves L with 2L - 1 < ours
+    bound = node_lower_bound(problem, ours // 2, time_limit=time_limit, seed=seed, vocabulary=vocab)
+    row.update(lower_leaves=bound.leaves, lower_nodes=bound.nodes, samples=bound.samples,
+               status={"found": "smaller tree found", "proven": "ours minimal"}.get(bound.status, "timeout"),
+               inversecsg_refuted=row["inversecsg"] < bound.nodes,
+               inversecsg_refuted_after=bound.refuted.get((row["inversecsg"] + 1) // 2),  # its leaves, 2L - 1 nodes
+               refuted=bound.refuted, seconds=round(time.perf_counter() - start, 2))
+    if bound.found is not None:
+        row["found_nodes"] = node_count(bound.found)
+        row["found_cit_errors"] = int(np.sum(inside(bound.found, problem.points) != problem.labels))
     return row
 
 

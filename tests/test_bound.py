@@ -53,6 +53,11 @@ def test_the_bound_agrees_with_brute_force_and_a_found_tree_is_valid(case):
     assert node_count(bound.found) == bound.nodes <= node_count(tree)
     refuted = node_lower_bound(problem, bound.leaves - 1, vocabulary=vocab, time_limit=120)
     assert refuted.status == "proven" and refuted.leaves == bound.leaves and refuted.found is None
+    # every smaller size has the time it was refuted at, in order
+    sizes = sorted(refuted.refuted)
+    assert sizes[-1] == bound.leaves - 1 and set(range(max(2, sizes[0]), bound.leaves)) <= set(sizes)
+    times = [refuted.refuted[k] for k in sizes]
+    assert times == sorted(times) and times[-1] <= refuted.seconds
 
 
 def test_no_synthesized_tree_is_below_the_bound(case):

@@ -29,7 +29,7 @@ detect, or a parallelepiped of non-orthogonal planes, is outside it.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -69,7 +69,11 @@ class LowerBound:
         The fitting tree found, leaves gathered into solids.
     columns : int
         Vocabulary size.
+    samples : int
+        CIT representatives CEGIS constrained.
     seconds : float
+    refuted : dict of int to float
+        Leaf count -> seconds into the search when it was refuted.
     """
 
     leaves: int
@@ -79,6 +83,7 @@ class LowerBound:
     columns: int
     samples: int
     seconds: float
+    refuted: dict = field(default_factory=dict)
 
     @property
     def nodes(self) -> int:
@@ -235,5 +240,6 @@ def node_lower_bound(problem: Problem, max_leaves: int, *, time_limit: float = 6
         status, lower = "proven", result.proven_lower
     else:
         status, lower = "timeout", result.proven_lower
+    refuted = {leaves: seconds for leaves, _, answer, seconds in result.log if answer is False}
     return LowerBound(lower, status, found, result.leaves, vocab.values.shape[1], result.samples,
-                      time.monotonic() - start)
+                      time.monotonic() - start, refuted)

@@ -157,6 +157,11 @@ def _is_halfspace_leaf(node: Node) -> bool:
     return isinstance(node, Leaf) and isinstance(node.primitive, Surface)
 
 
+def _is_compound_complement(node: Node) -> bool:
+    """A complement of anything but a halfspace leaf (whose complement is a leaf too)."""
+    return isinstance(node, Complement) and not _is_halfspace_leaf(node.child)
+
+
 def normalize(tree: Node, *, fold_complements: bool = False) -> Node:
     """Apply the label-free set identities bottom-up (see the module docstring).
 
@@ -218,7 +223,7 @@ def _normalize_node(node: Node, kids: list[Node], fold: bool = False) -> Node:
             return EMPTY
         if not rest:
             return first
-        kept = [c for c in rest if not (isinstance(c, Complement) and not _is_halfspace_leaf(c.child))]
+        kept = [c for c in rest if not _is_compound_complement(c)]
         if fold and len(kept) < len(rest):  # A - ¬P = A ∩ P, one node fewer
             taken = [c.child for c in rest if c not in kept]
             first = _normalize_node(Intersection(first, *taken), [first, *taken], fold)
@@ -229,8 +234,8 @@ def _normalize_node(node: Node, kids: list[Node], fold: bool = False) -> Node:
 
 def _intersection_with_complements(children: list[Node]) -> Node:
     """``A ∩ ¬B ∩ ¬C`` as ``A − B − C`` (no complement nodes) when some child is plain."""
-    negated = [c.child for c in children if isinstance(c, Complement) and not _is_halfspace_leaf(c.child)]
-    plain = [c for c in children if not (isinstance(c, Complement) and not _is_halfspace_leaf(c.child))]
+    negated = [c.child for c in children if _is_compound_complement(c)]
+    plain = [c for c in children if not _is_compound_complement(c)]
     if not negated:
         return Intersection(*children)
     if plain:
@@ -247,10 +252,10 @@ def _union_of_complements(children: list[Node], fold: bool = False) -> Node:
     the compound complements among the children. Never more nodes; the complement of
     a difference is then free wherever an intersection or a difference takes it as an
     operand (``B ∩ (X ∪ ¬A) = B − (A − X)``, one node fewer)."""
-    negated = [c.child for c in children if isinstance(c, Complement) and not _is_halfspace_leaf(c.child)]
+    negated = [c.child for c in children if _is_compound_complement(c)]
     if not negated or (len(negated) < 2 and not fold):
         return Union(*children)
-    rest = [c for c in children if not (isinstance(c, Complement) and not _is_halfspace_leaf(c.child))]
+    rest = [c for c in children if not _is_compound_complement(c)]
     inner = negated[0] if len(negated) == 1 else Intersection(*negated)
     if not rest:
         return Complement(inner) if len(negated) > 1 else Union(*children)
