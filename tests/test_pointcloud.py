@@ -201,3 +201,43 @@ def test_a_given_labeler_labels_the_volume_samples():
     assert np.any(normal.labels)
     empty = build_problem(box, seed=0, labeler=lambda pts: np.zeros(len(pts), bool)).problem
     assert not np.any(empty.labels)
+
+
+def test_orientation_makes_randomly_flipped_normals_of_tori_outward():
+    """Normals with random signs come back all outward: propagated along the
+    neighbour graph's spanning tree from the highest point, whose normal points up.
+    (Smooth shapes: across an edge of exact face normals, at right angles, the sign
+    is not defined; estimated normals blend there, see the next test.)"""
+    rng = np.random.default_rng(4)
+    for shape in (trimesh.creation.torus(major_radius=2.0, minor_radius=0.5),
+                  trimesh.creation.torus(major_radius=1.0, minor_radius=0.6)):
+        points, faces = trimesh.sample.sample_surface(shape, 6000, seed=1)
+        truth = shape.face_normals[faces]
+        signs = rng.choice([-1.0, 1.0], size=(len(points), 1))
+        oriented = pointcloud.orient_normals(points, truth * signs)
+        assert np.allclose(oriented, truth)
+        # and two separate shapes are two parts, each oriented from its own top
+        shifted = points + [10.0, 0.0, 0.0]
+        both = pointcloud.orient_normals(np.vstack([points, shifted]), np.vstack([truth, -truth]) * np.vstack([signs, signs]))
+        assert np.allclose(both, np.vstack([truth, truth]))
+
+
+@pytest.mark.scan
+@pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
+def test_estimated_normals_of_a_sampled_part_point_outward():
+    points, faces = trimesh.sample.sample_surface(trimesh.creation.box((2.0, 3.0, 4.0)), 5000, seed=0)
+    normals = pointcloud.oriented_normals(points)
+    truth = trimesh.creation.box((2.0, 3.0, 4.0)).face_normals[faces]
+    agree = np.einsum("ij,ij->i", normals, truth)
+    assert np.all(agree > 0) and np.median(agree) > 0.99  # blended, not flipped, near the edges
+
+
+@pytest.mark.scan
+@pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
+def test_a_surface_over_the_face_limit_is_decimated_and_stays_closed():
+    points, _ = trimesh.sample.sample_surface(trimesh.creation.capsule(height=2.0, radius=0.7), 8000, seed=0)
+    full = pointcloud.scan_surface(points)
+    small = pointcloud.scan_surface(points, max_faces=len(full.mesh.faces) // 4)
+    assert len(small.mesh.faces) <= len(full.mesh.faces) // 4
+    assert small.mesh.is_watertight and small.mesh.volume > 0
+    assert abs(small.mesh.volume - full.mesh.volume) <= 0.01 * full.mesh.volume

@@ -3,8 +3,8 @@
 A point cloud has no inside; the route to a Problem is:
 
 1. read ``.ply`` (vertices only), ``.pcd`` or ``.xyz`` points (normals if present);
-2. estimate normals from the ``k`` nearest neighbours and orient them consistently
-   (open3d's tangent-plane propagation), unless the file has normals;
+2. estimate normals from the ``k`` nearest neighbours (open3d) and orient them
+   consistently (:func:`orient_normals`), unless the file has normals;
 3. screened Poisson reconstruction (open3d) of a closed surface, flipped outward if
    its volume is negative, cleaned to a single closed component;
 4. every vertex of the surface moved onto the tangent plane of its nearest point
@@ -15,9 +15,11 @@ A point cloud has no inside; the route to a Problem is:
    mesh with vertex noise of :data:`RECONSTRUCTION_NOISE` of the diagonal (unless the
    options give their own tolerances). Measured on 20,000 points sampled from
    benchmark meshes 011, 096 and 145 (seed 0; Algorithm 1's error against the mesh,
-   200,000 points): 2.2%, 0.3% and 2.2%; with the surface's own labels and no snapping
-   2.6%, 2.2% and 3.0% (and 3.04% on 145 on another machine: the solve's rounding
-   differs between CPUs); with a clean mesh's tolerances 096 gave 498 surfaces and 49%.
+   200,000 points): 2.2%, 0.3% and 2.4% (2.2% on 145 with open3d's orientation, whose
+   normals agree with ours up to sign but gave another Poisson surface); with the
+   surface's own labels and no snapping 2.6%, 2.2% and 3.0% (and 3.04% on 145 on
+   another machine: the solve's rounding differs between CPUs); with a clean mesh's
+   tolerances 096 gave 498 surfaces and 49%.
    The Poisson surface itself is 0.9%, 3.1% and 2.2% off the mesh, the points'
    winding number 0.5%, 2.3% and 1.8%.
 
@@ -41,6 +43,10 @@ RECONSTRUCTION_NOISE = 0.005
 DEFAULT_DEPTH = 8
 # Neighbours whose disc gives a point's share of the surface (point winding numbers).
 AREA_NEIGHBOURS = 8
+# Faces a Poisson surface is decimated to when it has more (the detector's memory
+# budget allows about 420,000 faces by default; 100,000 points of the bundled bracket
+# gave 438,532 faces at depth 8).
+MAX_SCAN_FACES = 200_000
 SCAN_EXTRA_MESSAGE = (
     "point-cloud input needs the optional [scan] extra (open3d): "
     "pip install 'csgsynth[scan]'  (or: pip install open3d)"
@@ -125,8 +131,8 @@ def check_points(points) -> np.ndarray:
 
 def oriented_normals(points, normals=None, *, neighbours: int = 30) -> np.ndarray:
     """Unit normals of ``points``: ``normals`` when given, else estimated from the
-    ``neighbours`` nearest points and oriented consistently (open3d's tangent-plane
-    propagation; consistent, not necessarily outward)."""
+    ``neighbours`` nearest points (open3d) and oriented consistently by
+    :func:`orient_normals` (consistent, not necessarily outward)."""
     pts = check_points(points)
     if normals is not None:
         given = np.asarray(normals, dtype=float)
@@ -137,8 +143,53 @@ def oriented_normals(points, normals=None, *, neighbours: int = 30) -> np.ndarra
     o3d = require_open3d()
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=int(neighbours)))
-    cloud.orient_normals_consistent_tangent_plane(int(neighbours))
-    return np.asarray(cloud.normals, dtype=float).copy()
+    return orient_normals(pts, np.asarray(cloud.normals, dtype=float), neighbours=neighbours)
+
+
+def orient_normals(points, normals, *, neighbours: int = 30) -> np.ndarray:
+    """``normals`` flipped so that neighbours agree (Hoppe et al. 1992).
+
+    The orientation is propagated along a minimum spanning tree of the
+    ``neighbours``-nearest-neighbour graph weighted by ``1 - |n_i . n_j|`` (scipy), so
+    it crosses between points of nearly parallel normals first; each connected part
+    starts from its highest point, whose normal is turned up (outward on a closed
+    surface). open3d's ``orient_normals_consistent_tangent_plane`` does the same over a
+    Delaunay graph, whose construction did not finish in 15 minutes on 100,000 points of
+    the bundled bracket.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(points, dtype=float)
+    out = np.array(normals, dtype=float)
+    n = len(pts)
+    k = min(int(neighbours), n - 1)
+    _, index = cKDTree(pts).query(pts, k=k + 1)
+    rows = np.repeat(np.arange(n), k)
+    cols = index[:, 1:].ravel()
+    # strictly positive weights: csgraph drops explicit zeros (parallel normals)
+    weight = 1.0 - np.abs(np.einsum("ij,ij->i", out[rows], out[cols])) + 1e-9
+    graph = coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
+    tree = minimum_spanning_tree(graph.maximum(graph.T))
+    tree = tree + tree.T
+    parts, part = connected_components(tree, directed=False)
+    flip = np.zeros(n, dtype=bool)
+    for label in range(parts):
+        members = np.flatnonzero(part == label)
+        root = int(members[np.argmax(pts[members, 2])])
+        order, parent = breadth_first_order(tree, root, directed=False, return_predecessors=True)
+        flip[root] = out[root, 2] < 0
+        child = order[1:]
+        against = np.einsum("ij,ij->i", out[child], out[parent[child]]) < 0
+        # a child's flip is its parent's, toggled where their normals disagree; the
+        # breadth-first order settles every parent before its children
+        settled = flip.tolist()
+        for c, p, a in zip(child.tolist(), parent[child].tolist(), against.tolist()):
+            settled[c] = settled[p] != a
+        flip = np.asarray(settled, dtype=bool)
+    out[flip] *= -1.0
+    return out
 
 
 def reconstruct_surface(points, normals=None, *, neighbours: int = 30, depth: int = DEFAULT_DEPTH,
@@ -212,9 +263,11 @@ def point_areas(points, *, neighbours: int = AREA_NEIGHBOURS) -> np.ndarray:
 
 
 def scan_surface(points, normals=None, *, neighbours: int = 30, depth: int = DEFAULT_DEPTH, snap: bool = True,
-                 progress=None) -> Scan:
+                 max_faces: int = MAX_SCAN_FACES, progress=None) -> Scan:
     """Close a point cloud: Poisson surface (see :func:`reconstruct_surface`) and the
-    points' own inside test, announced on ``progress``."""
+    points' own inside test, announced on ``progress``. A surface of more than
+    ``max_faces`` faces is decimated to that many (open3d's quadric decimation, kept
+    only when it stays closed) before it is snapped."""
     import trimesh
 
     pts = check_points(points)
@@ -237,9 +290,25 @@ def scan_surface(points, normals=None, *, neighbours: int = 30, depth: int = DEF
     if float(mesh.volume) < 0:
         mesh.invert()
         normal = -normal
+    if len(mesh.faces) > max_faces:
+        mesh = _decimated(mesh, int(max_faces), o3d)
     if snap:
         mesh = snap_to_points(mesh, pts, normal)
     return Scan(mesh=mesh, points=pts, normals=normal, areas=point_areas(pts))
+
+
+def _decimated(mesh, faces: int, o3d):
+    """``mesh`` decimated to ``faces`` faces, or ``mesh`` itself if the result is not
+    closed."""
+    import trimesh
+
+    surface = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(mesh.vertices, dtype=float)),
+                                        o3d.utility.Vector3iVector(np.asarray(mesh.faces, dtype=np.int32)))
+    small = surface.simplify_quadric_decimation(target_number_of_triangles=faces)
+    out = trimesh.Trimesh(np.asarray(small.vertices), np.asarray(small.triangles), process=True)
+    if not out.is_watertight or float(out.volume) <= 0:
+        return mesh
+    return out
 
 
 def snap_to_points(mesh, points, normals):
@@ -250,8 +319,8 @@ def snap_to_points(mesh, points, normals):
     normal puts it back on the sampled surface (a vertex moves by at most its distance
     to that point; the connectivity stays, so the mesh stays closed). Measured on
     20,000 points of benchmark meshes 011, 096 and 145 (volume samples labelled by the
-    points' winding number either way), Algorithm 1's error went from 2.6%, 2.1% and
-    2.5% unsnapped to 2.2%, 0.3% and 2.2%.
+    points' winding number either way, open3d's orientation), Algorithm 1's error went
+    from 2.6%, 2.1% and 2.5% unsnapped to 2.2%, 0.3% and 2.2%.
     """
     import trimesh
     from scipy.spatial import cKDTree
@@ -310,8 +379,10 @@ __all__ = [
     "read_point_cloud",
     "check_points",
     "DEFAULT_DEPTH",
+    "MAX_SCAN_FACES",
     "Scan",
     "oriented_normals",
+    "orient_normals",
     "point_areas",
     "snap_to_points",
     "reconstruct_surface",
