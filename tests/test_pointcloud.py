@@ -241,3 +241,16 @@ def test_a_surface_over_the_face_limit_is_decimated_and_stays_closed():
     assert len(small.mesh.faces) <= len(full.mesh.faces) // 4
     assert small.mesh.is_watertight and small.mesh.volume > 0
     assert abs(small.mesh.volume - full.mesh.volume) <= 0.01 * full.mesh.volume
+
+
+@pytest.mark.scan
+@pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
+def test_a_thin_plate_keeps_its_two_faces_apart():
+    """A plate 0.08 thick, whose points' 30 neighbours reach across it: the orientation
+    must not pass from one face to the other through the wall (both faces' normals are
+    parallel), or one face comes out inward (half the points, with no across cost)."""
+    plate = trimesh.creation.box((2.0, 2.0, 0.08))
+    points, faces = trimesh.sample.sample_surface(plate, 8000, seed=0)
+    normals = pointcloud.oriented_normals(points)
+    inward = np.count_nonzero(np.einsum("ij,ij->i", normals, plate.face_normals[faces]) < 0)
+    assert inward <= 0.02 * len(points)

@@ -15,8 +15,8 @@ A point cloud has no inside; the route to a Problem is:
    mesh with vertex noise of :data:`RECONSTRUCTION_NOISE` of the diagonal (unless the
    options give their own tolerances). Measured on 20,000 points sampled from
    benchmark meshes 011, 096 and 145 (seed 0; Algorithm 1's error against the mesh,
-   200,000 points): 2.2%, 0.3% and 2.4% (2.2% on 145 with open3d's orientation, whose
-   normals agree with ours up to sign but gave another Poisson surface); with the
+   200,000 points): 2.2%, 0.3% and 1.0% (145 has thin walls: 2.2% with open3d's
+   orientation, 1,097 of its normals inward, see :func:`orient_normals`); with the
    surface's own labels and no snapping 2.6%, 2.2% and 3.0% (and 3.04% on 145 on
    another machine: the solve's rounding differs between CPUs); with a clean mesh's
    tolerances 096 gave 498 surfaces and 49%.
@@ -47,6 +47,9 @@ AREA_NEIGHBOURS = 8
 # budget allows about 420,000 faces by default; 100,000 points of the bundled bracket
 # gave 438,532 faces at depth 8).
 MAX_SCAN_FACES = 200_000
+# Cost of a neighbour edge along the normals in the orientation's spanning tree
+# (see orient_normals; 0.5 left 407 of 145's 20,000 normals inward, 1 left 32, 3 left 42).
+ACROSS_WEIGHT = 1.0
 SCAN_EXTRA_MESSAGE = (
     "point-cloud input needs the optional [scan] extra (open3d): "
     "pip install 'csgsynth[scan]'  (or: pip install open3d)"
@@ -151,11 +154,13 @@ def orient_normals(points, normals, *, neighbours: int = 30) -> np.ndarray:
 
     The orientation is propagated along a minimum spanning tree of the
     ``neighbours``-nearest-neighbour graph weighted by ``1 - |n_i . n_j|`` (scipy), so
-    it crosses between points of nearly parallel normals first; each connected part
+    it crosses between points of nearly parallel normals first, and (weighted by
+    ``ACROSS_WEIGHT``) along the surface rather than across it; each connected part
     starts from its highest point, whose normal is turned up (outward on a closed
     surface). open3d's ``orient_normals_consistent_tangent_plane`` does the same over a
     Delaunay graph, whose construction did not finish in 15 minutes on 100,000 points of
-    the bundled bracket.
+    the bundled bracket. On 20,000 points of benchmark mesh 145 (thin walls), 1,041
+    normals came out inward without the across term, 32 with it (open3d's: 1,097).
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
@@ -168,8 +173,13 @@ def orient_normals(points, normals, *, neighbours: int = 30) -> np.ndarray:
     _, index = cKDTree(pts).query(pts, k=k + 1)
     rows = np.repeat(np.arange(n), k)
     cols = index[:, 1:].ravel()
-    # strictly positive weights: csgraph drops explicit zeros (parallel normals)
-    weight = 1.0 - np.abs(np.einsum("ij,ij->i", out[rows], out[cols])) + 1e-9
+    step = pts[cols] - pts[rows]
+    step /= np.maximum(np.linalg.norm(step, axis=1, keepdims=True), 1e-300)
+    # An edge along the normals (across a thin wall, between the two faces' points,
+    # whose normals are parallel too but must come out opposite) costs as much as a
+    # right-angle turn; strictly positive weights, as csgraph drops explicit zeros.
+    across = np.abs(np.einsum("ij,ij->i", out[rows], step)) + np.abs(np.einsum("ij,ij->i", out[cols], step))
+    weight = 1.0 - np.abs(np.einsum("ij,ij->i", out[rows], out[cols])) + ACROSS_WEIGHT * across + 1e-9
     graph = coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
     tree = minimum_spanning_tree(graph.maximum(graph.T))
     tree = tree + tree.T
