@@ -46,6 +46,10 @@ bench: $(STAMP)
 	$(PY) benchmarks/frontend.py --data $(DATA) --noise-models
 	$(PY) benchmarks/frontend.py --data $(DATA) --models --noise-models 011 096 145 160 \
 		--levels 0.0025 0.005 0.01 0.02 --out benchmarks/results/frontend_noise.json
+	$(PIP) install -e '.[scan]'
+	$(PY) benchmarks/scan.py --data $(DATA) --models 011 096 145 bracket --points 20000 --seeds 0 1 --synthesize 60
+	$(PY) benchmarks/scan.py --data $(DATA) --models bracket --points 100000 --seeds 0 --synthesize 120 \
+		--out benchmarks/results/scan.100k.json
 	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 150 --task-time-limit 290
 	$(PY) benchmarks/lower_bound.py --data $(DATA) --time 600
 	for part in inflated shipped qubo qubo-random report; do $(PY) benchmarks/minimizers.py $$part --data $(DATA) || exit 1; done

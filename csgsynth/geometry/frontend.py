@@ -236,8 +236,8 @@ def build_problem(
         candidate (``stats["ransac_deadline_reached"]``), likewise.
     labeler : callable ``(points) -> bool array``, optional
         Inside test of the volume samples; default the mesh's own
-        (:func:`~.labels.label_points`). A point cloud passes its points' winding
-        number (:class:`~.pointcloud.Scan`), sharper than its Poisson surface.
+        (:func:`~.labels.label_points`), e.g. a point cloud's own winding number
+        (:meth:`~.pointcloud.Scan.labels`).
 
     Returns
     -------

@@ -9,19 +9,17 @@ A point cloud has no inside; the route to a Problem is:
    its volume is negative, cleaned to a single closed component;
 4. every vertex of the surface moved onto the tangent plane of its nearest point
    (:func:`snap_to_points`: the Poisson solve smooths flat regions off the samples);
-5. the same front end as for meshes on that surface, with the volume samples labelled
-   by the points' own winding number (:class:`Scan`; the surface rounds edges, the
-   points do not). The surface still rounds sharp edges, so detection treats it as a
-   mesh with vertex noise of :data:`RECONSTRUCTION_NOISE` of the diagonal (unless the
-   options give their own tolerances). Measured on 20,000 points sampled from
-   benchmark meshes 011, 096 and 145 (seed 0; Algorithm 1's error against the mesh,
-   200,000 points): 2.2%, 0.3% and 1.0% (145 has thin walls: 2.2% with open3d's
-   orientation, 1,097 of its normals inward, see :func:`orient_normals`); with the
-   surface's own labels and no snapping 2.6%, 2.2% and 3.0% (and 3.04% on 145 on
-   another machine: the solve's rounding differs between CPUs); with a clean mesh's
-   tolerances 096 gave 498 surfaces and 49%.
-   The Poisson surface itself is 0.9%, 3.1% and 2.2% off the mesh, the points'
-   winding number 0.5%, 2.3% and 1.8%.
+5. the same front end as for meshes on that surface. The surface still rounds sharp
+   edges, so detection treats it as a mesh with vertex noise of
+   :data:`RECONSTRUCTION_NOISE` of the diagonal (unless the options give their own
+   tolerances). Measured on 20,000 points sampled from benchmark meshes 011, 096 and
+   145 (seed 0; Algorithm 1's error against the mesh, 200,000 points): 2.2%, 0.3% and
+   0.8% (seed 1 of the points: 2.0%, 0.3%, 1.5%); unsnapped, with open3d's
+   orientation, 2.6%, 2.2% and 3.0% (and 3.04% on 145 on another machine: the solve's
+   rounding differs between CPUs); with a clean mesh's tolerances 096 gave 498
+   surfaces and 49%. The points' own winding number (:meth:`Scan.labels`) as the
+   inside test instead of the snapped surface's gave 2.2%, 0.3% and 1.0% (seed 1: 2.0%,
+   0.3%, 1.6%), so the surface labels the volume.
 
 Without open3d installed every entry point raises an InputError naming the extra.
 """
@@ -230,10 +228,11 @@ def reconstruct_surface(points, normals=None, *, neighbours: int = 30, depth: in
 class Scan:
     """A point cloud closed by :func:`scan_surface`.
 
-    ``mesh`` is the Poisson surface (detection runs on it); ``points``, ``normals``
-    (outward, as the surface's orientation says) and ``areas`` (the share of the
-    surface each point stands for) give :meth:`labels`, the inside test of the
-    points themselves.
+    ``mesh`` is the Poisson surface (the front end runs on it); ``points``,
+    ``normals`` (outward, as the surface's orientation says) and ``areas`` (the share
+    of the surface each point stands for) give :meth:`labels`, the inside test of the
+    points themselves (a diagnostic: ``benchmarks/scan.py`` compares both with the
+    mesh the points came from).
     """
 
     mesh: object
@@ -257,7 +256,8 @@ class Scan:
 
     def labels(self, query) -> np.ndarray:
         """Inside test of ``query`` by the points' winding number at 1/2 (sharper than
-        the Poisson surface, which rounds edges; figures in the module docstring)."""
+        the unsnapped Poisson surface at rounded edges, noisier where points are
+        sparse; figures in the module docstring)."""
         return self.winding_numbers(query) >= 0.5
 
 
@@ -329,8 +329,8 @@ def snap_to_points(mesh, points, normals):
     normal puts it back on the sampled surface (a vertex moves by at most its distance
     to that point; the connectivity stays, so the mesh stays closed). Measured on
     20,000 points of benchmark meshes 011, 096 and 145 (volume samples labelled by the
-    points' winding number either way, open3d's orientation), Algorithm 1's error went
-    from 2.6%, 2.1% and 2.5% unsnapped to 2.2%, 0.3% and 2.2%.
+    points' winding number, open3d's orientation), Algorithm 1's error went from 2.6%,
+    2.1% and 2.5% unsnapped to 2.2%, 0.3% and 2.2%.
     """
     import trimesh
     from scipy.spatial import cKDTree
@@ -373,7 +373,7 @@ def build_problem_from_points(points, normals=None, *, seed: int = 0, options=No
 
     scan = scan_surface(points, normals, depth=depth, progress=progress)
     options = scan_options(options)
-    result = build_problem(scan.mesh, seed=seed, options=options, progress=progress, labeler=scan.labels)
+    result = build_problem(scan.mesh, seed=seed, options=options, progress=progress)
     result.stats["reconstruction_faces"] = int(len(scan.mesh.faces))
     result.stats["detection_noise"] = float(options.tolerances.noise)
     return result

@@ -75,7 +75,7 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
     """
     if isinstance(model, Problem):
         return model, None, {}, {}
-    mesh = labeler = None
+    mesh = None
     if isinstance(model, (str, Path)):
         path = Path(model)
         if path.suffix.lower() == ".json" and path.is_file():
@@ -90,8 +90,7 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
         if is_point_cloud_file(path):
             from ..geometry.pointcloud import read_point_cloud, scan_options, scan_surface
 
-            scan = scan_surface(*read_point_cloud(path), progress=progress)
-            mesh, labeler = scan.mesh, scan.labels
+            mesh = scan_surface(*read_point_cloud(path), progress=progress).mesh
             frontend_options = scan_options(frontend_options)
         else:
             from ..geometry.io import load_model
@@ -104,7 +103,7 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
     from ..geometry.frontend import FrontendOptions, build_problem
 
     front = build_problem(mesh, seed=seed, options=frontend_options or FrontendOptions(), progress=progress,
-                          deadline=deadline, cutoff=cutoff, labeler=labeler)
+                          deadline=deadline, cutoff=cutoff)
     return front.problem, mesh, dict(front.timings), dict(front.stats)
 
 
