@@ -191,17 +191,6 @@ def test_given_normals_of_the_wrong_shape_are_refused():
         pointcloud.oriented_normals(points, np.full((500, 3), np.nan))
 
 
-def test_a_given_labeler_labels_the_volume_samples():
-    """build_problem's ``labeler`` replaces the mesh's inside test: a labeler that says
-    "outside" everywhere gives no positive CIT."""
-    from csgsynth.geometry.frontend import build_problem
-
-    box = trimesh.creation.box((2.0, 3.0, 4.0))
-    normal = build_problem(box, seed=0).problem
-    assert np.any(normal.labels)
-    empty = build_problem(box, seed=0, labeler=lambda pts: np.zeros(len(pts), bool)).problem
-    assert not np.any(empty.labels)
-
 
 def test_orientation_makes_randomly_flipped_normals_of_tori_outward():
     """Normals with random signs come back all outward: propagated along the

@@ -212,7 +212,6 @@ def build_problem(
     progress=None,
     deadline: float | None = None,
     cutoff: float | None = None,
-    labeler=None,
 ) -> FrontendResult:
     """Run the front end on a closed mesh.
 
@@ -234,20 +233,12 @@ def build_problem(
     cutoff : float, optional
         ``time.time()`` after which a RANSAC run in progress stops once it has found a
         candidate (``stats["ransac_deadline_reached"]``), likewise.
-    labeler : callable ``(points) -> bool array``, optional
-        Inside test of the volume samples; default the mesh's own
-        (:func:`~.labels.label_points`), e.g. a point cloud's own winding number
-        (:meth:`~.pointcloud.Scan.labels`).
 
     Returns
     -------
     FrontendResult
     """
     check_mesh(mesh)
-    if labeler is None:
-        def labeler(pts):
-            return label_points(mesh, pts)
-
     if detection is None and len(mesh.faces) * DETECT_BYTES_PER_FACE > options.max_memory:
         limit = int(options.max_memory // DETECT_BYTES_PER_FACE)
         raise InputError(
@@ -281,7 +272,7 @@ def build_problem(
     report("sample", "sampling and labelling the volume")
     samples = volume_samples(
         mesh,
-        labeler,
+        lambda pts: label_points(mesh, pts),
         margin=options.margin,
         cell=options.cell,
         surface_spacing=options.surface_spacing,
@@ -321,7 +312,7 @@ def build_problem(
             report("cit", f"{len(extra)} samples in cells the first samples missed")
             samples = VolumeSamples(
                 points=np.concatenate([samples.points, extra]),
-                labels=np.concatenate([samples.labels, np.asarray(labeler(extra), dtype=bool)]),
+                labels=np.concatenate([samples.labels, np.asarray(label_points(mesh, extra), dtype=bool)]),
                 uniform=np.concatenate([samples.uniform, np.zeros(len(extra), dtype=bool)]),
                 bbox=samples.bbox,
             )

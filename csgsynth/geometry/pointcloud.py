@@ -27,6 +27,7 @@ Without open3d installed every entry point raises an InputError naming the extra
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -181,22 +182,21 @@ def orient_normals(points, normals, *, neighbours: int = 30) -> np.ndarray:
     graph = coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
     tree = minimum_spanning_tree(graph.maximum(graph.T))
     tree = tree + tree.T
-    parts, part = connected_components(tree, directed=False)
-    flip = np.zeros(n, dtype=bool)
-    for label in range(parts):
-        members = np.flatnonzero(part == label)
-        root = int(members[np.argmax(pts[members, 2])])
+    _, part = connected_components(tree, directed=False)
+    # each part's highest point (the first in index order among equals)
+    by_height = np.argsort(-pts[:, 2], kind="stable")
+    _, first = np.unique(part[by_height], return_index=True)
+    flip = [False] * n
+    for root in by_height[first].tolist():
         order, parent = breadth_first_order(tree, root, directed=False, return_predecessors=True)
-        flip[root] = out[root, 2] < 0
+        flip[root] = bool(out[root, 2] < 0)
         child = order[1:]
         against = np.einsum("ij,ij->i", out[child], out[parent[child]]) < 0
         # a child's flip is its parent's, toggled where their normals disagree; the
         # breadth-first order settles every parent before its children
-        settled = flip.tolist()
         for c, p, a in zip(child.tolist(), parent[child].tolist(), against.tolist()):
-            settled[c] = settled[p] != a
-        flip = np.asarray(settled, dtype=bool)
-    out[flip] *= -1.0
+            flip[c] = flip[p] != a
+    out[np.asarray(flip, dtype=bool)] *= -1.0
     return out
 
 
@@ -238,7 +238,11 @@ class Scan:
     mesh: object
     points: np.ndarray
     normals: np.ndarray
-    areas: np.ndarray
+
+    @cached_property
+    def areas(self) -> np.ndarray:
+        """:func:`point_areas` of the points (computed when first asked for)."""
+        return point_areas(self.points)
 
     def winding_numbers(self, query, *, chunk: int = 200_000) -> np.ndarray:
         """Winding number of the oriented points at ``query`` (Barill et al. 2018,
@@ -304,7 +308,7 @@ def scan_surface(points, normals=None, *, neighbours: int = 30, depth: int = DEF
         mesh = _decimated(mesh, int(max_faces), o3d)
     if snap:
         mesh = snap_to_points(mesh, pts, normal)
-    return Scan(mesh=mesh, points=pts, normals=normal, areas=point_areas(pts))
+    return Scan(mesh=mesh, points=pts, normals=normal)
 
 
 def _decimated(mesh, faces: int, o3d):
