@@ -51,6 +51,10 @@ bench: $(STAMP)
 	$(PY) benchmarks/scan.py --data $(DATA) --models bracket --points 100000 --seeds 0 --synthesize 120 \
 		--out benchmarks/results/scan.100k.json
 	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 150 --task-time-limit 290
+	mkdir -p benchmarks/results/slot
+	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 150 --task-time-limit 290 \
+		--slot-planes --results benchmarks/results/slot/inversecsg.jsonl
+	$(PY) benchmarks/their_surfaces.py --data $(DATA)
 	$(PY) benchmarks/lower_bound.py --data $(DATA) --time 600
 	for part in inflated shipped qubo qubo-random report; do $(PY) benchmarks/minimizers.py $$part --data $(DATA) || exit 1; done
 	$(PY) benchmarks/bsh.py --data $(DATA)

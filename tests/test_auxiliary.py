@@ -7,12 +7,13 @@ import pytest
 
 from csgsynth.csg import Ball, Box, Leaf, inside, surfaces
 from csgsynth.csg.mesh import to_trimesh
-from csgsynth.csg.surfaces import Plane
+from csgsynth.csg.surfaces import Cylinder, Plane
 from csgsynth.geometry.auxiliary import (
     anchor_planes,
     auxiliary_planes,
     distinct_planes,
     misclassified,
+    slot_planes,
     surface_directions,
     surface_faces,
 )
@@ -137,3 +138,42 @@ def test_two_planes_that_only_help_together_are_added_as_a_pair():
     best = min(misclassified(group_signs(signs[:, [i, j]])[1], labels)
                for i in range(len(candidates)) for j in range(i + 1, len(candidates)))
     assert best == 0 == misclassified(group_signs(signs[:, chosen])[1], labels)
+
+
+def _slot(y_faces: bool = True):
+    """The surfaces of a stadium slot along y: cylinders of radius 1 about (0, +-2), its
+    sides x = +-1 tangent to both, the bottom z = 0 and (optionally) end faces y = +-5."""
+    out = [Cylinder((0.0, 2.0, 0.0), (0.0, 0.0, 1.0), 1.0), Cylinder((0.0, -2.0, 0.0), (0.0, 0.0, 1.0), 1.0),
+           Plane((1.0, 0.0, 0.0), 1.0), Plane((-1.0, 0.0, 0.0), 1.0), Plane((0.0, 0.0, -1.0), 0.0)]
+    if y_faces:
+        out += [Plane((0.0, 1.0, 0.0), 5.0), Plane((0.0, -1.0, 0.0), 5.0)]
+    return out
+
+
+def test_slot_planes_end_the_straight_part_of_a_slot_at_the_cylinder_axes():
+    planes = slot_planes(_slot(), tol=1e-6)
+    # One plane through each axis, perpendicular to the tangent sides: y = 2 and y = -2.
+    assert len(planes) == 2
+    for plane, y in zip(planes, (2.0, -2.0)):
+        assert np.allclose(np.abs(plane.normal), [0.0, 1.0, 0.0])
+        assert np.isclose(plane.offset * plane.normal[1], y)
+
+
+def test_slot_planes_need_a_tangent_plane_parallel_to_the_axis():
+    moved = _slot()
+    moved[2:4] = [Plane((1.0, 0.0, 0.0), 1.3), Plane((-1.0, 0.0, 0.0), 0.7)]  # cut the cylinders, not tangent
+    assert slot_planes(moved, tol=1e-3) == []
+    tilted = _slot()
+    tilted[2:4] = [Plane((np.sqrt(0.5), 0.0, np.sqrt(0.5)), 1.0), Plane((-np.sqrt(0.5), 0.0, np.sqrt(0.5)), 1.0)]
+    assert slot_planes(tilted, tol=1e-3) == []  # tangent, but not parallel to the axis
+    # Within the tolerance the sides still count as tangent.
+    near = _slot()
+    near[2] = Plane((1.0, 0.0, 0.0), 1.0005)
+    assert len(slot_planes(near, tol=1e-3)) == 2
+
+
+def test_slot_planes_only_in_directions_the_part_has_faces_in_and_never_twice():
+    assert slot_planes(_slot(y_faces=False), tol=1e-6) == []  # no face has a normal along y
+    existing = _slot() + [Plane((0.0, -1.0, 0.0), 2.0)]  # y = -2 is already a surface
+    planes = slot_planes(existing, tol=1e-6)
+    assert len(planes) == 1 and np.isclose(planes[0].offset * planes[0].normal[1], 2.0)

@@ -244,3 +244,54 @@ def test_cli_residual_surfaces_finds_the_cross_holes_of_160(tmp_path):
         found[bool(flag)] = [any(same_surface(h, s, diag=diag, angle=1.0, offset=0.002, radius=0.01)
                                  for s in problem.surfaces) for h in holes]
     assert found == {False: [True, True], True: [False, False]}
+
+
+def _plane_at(problem, normal, offset, tol=1e-3) -> bool:
+    from csgsynth.csg.surfaces import Plane
+
+    n = np.asarray(normal, float)
+    return any(isinstance(s, Plane) and abs(abs(float(np.dot(s.normal, n))) - 1) < 1e-6
+               and abs(s.offset * float(np.dot(s.normal, n)) - offset) < tol for s in problem.surfaces)
+
+
+def test_slot_planes_end_an_arm_at_its_bosses_and_the_tree_still_fits():
+    """A hub with an arm whose sides are tangent to the two bosses it ends in: with
+    ``slot_planes`` the front end adds the planes through the boss axes (y = +-4, where
+    the arm's sides meet the bosses, and x = 0, where the bounding planes y = +-4.8
+    touch them); the problem's CITs are then finer, and a synthesized tree fits them all."""
+    from csgsynth.synth.run import synthesize
+
+    def cyl(x, y, r, z0, z1):
+        return Leaf(CappedCone((x, y, z0), (0, 0, 1), z1 - z0, r, r, fragments=64))
+
+    tree = (cyl(0, 0, 2.5, 0, 1) | Leaf(Box.from_bounds([-0.8, -4, 0], [0.8, 4, 0.6]))
+            | cyl(0, 4, 0.8, 0, 1) | cyl(0, -4, 0.8, 0, 1)) - (cyl(0, 4, 0.4, -1, 2) | cyl(0, -4, 0.4, -1, 2))
+    mesh = to_trimesh(tree)
+    plain = build_problem(mesh, seed=0, options=FAST)
+    slots = build_problem(mesh, seed=0, options=FrontendOptions(cell=0.02, surface_spacing=0.01, slot_planes=True))
+    assert plain.stats["slot_planes"] == 0 and slots.stats["slot_planes"] == 3
+    wanted = [((0, 1, 0), 4.0), ((0, 1, 0), -4.0), ((1, 0, 0), 0.0)]
+    assert [_plane_at(plain.problem, *w) for w in wanted] == [False] * 3
+    assert [_plane_at(slots.problem, *w) for w in wanted] == [True] * 3
+    assert len(slots.problem.points) > len(plain.problem.points)
+    result = synthesize(slots.problem, seed=0, volume_samples=0)
+    assert np.array_equal(inside(result.tree, slots.problem.points), slots.problem.labels)
+    points = np.random.default_rng(1).uniform(slots.problem.bbox[0], slots.problem.bbox[1], (100_000, 3))
+    assert np.count_nonzero(inside(result.tree, points) != inside(tree, points)) / len(points) < 0.005
+
+
+@pytest.mark.benchmark_data
+@pytest.mark.skipif(not (DATA / "130").is_dir(), reason="benchmark data missing")
+def test_cli_slot_planes_reach_the_front_end_of_130(tmp_path):
+    """``--slot-planes`` on ``detect``: 130's arms end at the axes of its two bosses
+    (y = +-4.167), planes the default problem does not have."""
+    from csgsynth.problem import Problem
+
+    found = {}
+    for flag in ((), ("--slot-planes",)):
+        out = tmp_path / f"p{len(flag)}.json"
+        done = _cli("detect", DATA / "130/csg_high_res.off", "-o", out, "--quiet", *flag)
+        assert done.returncode == 0, done.stderr
+        problem = Problem.load(out)
+        found[bool(flag)] = [_plane_at(problem, (0, 1, 0), y, tol=0.01) for y in (4.167, -4.167)]
+    assert found == {False: [False, False], True: [True, True]}

@@ -27,13 +27,15 @@ def default_data_dir() -> Path | None:
 
 
 def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int = 1, backend: str = "sat",
-              volume_samples: int = 1_000_000, trees_dir: str | None = None, scheduler: str | None = None) -> dict:
+              volume_samples: int = 1_000_000, trees_dir: str | None = None, scheduler: str | None = None,
+              slot_planes: bool = False) -> dict:
     """Synthesize one benchmark model and measure it; returns a JSON-able row.
 
     ``scheduler``: the address of the Dask scheduler the benchmark runs on (the runner
     passes it, see :attr:`~csgsynth.bench.runner.Task.scheduler_arg`); a large model's
     parts then run on the same cluster (:func:`~csgsynth.synth.run.synthesize` decides
-    by its number of HAC segments) and ``cluster_parts`` counts them.
+    by its number of HAC segments) and ``cluster_parts`` counts them. ``slot_planes``:
+    the front end's :attr:`~csgsynth.geometry.frontend.FrontendOptions.slot_planes`.
     """
     import resource
 
@@ -52,11 +54,15 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
     if note:
         row["mesh_note"] = note
     start = time.perf_counter()
+    from ..geometry.frontend import FrontendOptions
+
     result = synthesize(mesh, seed=seed, timeout=timeout, jobs=jobs, backend=backend, volume_samples=volume_samples,
-                        scheduler=scheduler)
+                        scheduler=scheduler, frontend_options=FrontendOptions(slot_planes=slot_planes))
     row["seconds"] = time.perf_counter() - start
     row.update(result.metrics)
     row["timing"] = result.info["timing"]
+    if slot_planes:
+        row["slot_planes"] = result.info["frontend"].get("slot_planes", 0)
     row["fallback_parts"] = result.fallback_segments
     for key, compute in (("rel_volume_error", lambda: rel_volume_error(result.tree, mesh)),
                          ("hausdorff_rel", lambda: hausdorff_rel(result.tree, mesh, seed=seed))):
@@ -138,6 +144,40 @@ def tree_validity(tree, problem, *, volume_samples: int = 1_000_000, seed: int =
         errors, checked, _ = volume_check(tree, problem, None, volume_samples, seed, mesh_samples=0)
         row.update(volume_errors=errors, volume_checked=checked)
     return row
+
+
+def foreign_surfaces(tree, problem, *, min_cits: int = 3) -> list:
+    """The halfspace surfaces of ``tree``'s leaves that none of ``problem``'s surfaces
+    stands for: those whose inside, on the CIT representatives, differs from that of
+    every problem surface and of its complement in at least ``min_cits`` of them (an
+    offset rounded to 0.001 moves few representatives; a surface we did not detect
+    moves many). Surfaces with every representative on one side are left out, and
+    repeats (the same inside) are given once."""
+    import numpy as np
+
+    from ..csg.solids import Solid
+    from ..csg.tree import Leaf, walk
+
+    points = np.asarray(problem.points, float)
+    ours = np.array([s.inside(points) for s in problem.surfaces]).reshape(-1, len(points))
+    found, seen = [], set()
+    for node in walk(tree):
+        if not isinstance(node, Leaf):
+            continue
+        primitive = node.primitive
+        for surface in (primitive.halfspaces() if isinstance(primitive, Solid) else (primitive,)):
+            side = surface.inside(points)
+            if side.all() or not side.any():
+                continue
+            key = side.tobytes() if side[0] else (~side).tobytes()
+            if key in seen:
+                continue
+            seen.add(key)
+            distance = min(int((ours != side).sum(axis=1).min(initial=len(points))),
+                           int((ours == side).sum(axis=1).min(initial=len(points))))
+            if distance >= min_cits:
+                found.append(surface)
+    return found
 
 
 def benchmark_tasks(data: Path, models: list[str] | None, *, split_parts: bool = True, **options):

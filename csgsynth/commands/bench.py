@@ -28,6 +28,9 @@ def register(subparsers) -> None:
                        help="send a large model's parts to the cluster too (default with --scheduler)")
     split.add_argument("--no-split-parts", dest="split_parts", action="store_false",
                        help="one task per model only (default for a LocalCluster of --jobs workers)")
+    parser.add_argument("--slot-planes", action="store_true",
+                        help="front end with slot planes (an ablation: write --results to a folder of its own, "
+                             "its trees go beside it)")
     parser.add_argument("--rerun-failed", action="store_true", help="also rerun models whose last record failed")
     parser.set_defaults(func=run)
 
@@ -50,7 +53,7 @@ def run(args) -> int:
     split_parts = bool(args.scheduler) if args.split_parts is None else args.split_parts
     tasks = benchmark_tasks(data, args.models, seed=args.seed, timeout=args.timeout, backend=args.backend,
                             volume_samples=args.volume_samples, trees_dir=str(results.parent / "trees"),
-                            split_parts=split_parts)
+                            split_parts=split_parts, **({"slot_planes": True} if args.slot_planes else {}))
     store = ResultStore(results)
     start = time.perf_counter()
     summary = run_tasks(tasks, store, jobs=args.jobs, scheduler=args.scheduler, time_limit=args.task_time_limit,

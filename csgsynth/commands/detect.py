@@ -43,16 +43,21 @@ RESIDUAL_HELP = ("what to fit to the small face patches the primitive selection 
                  "tessellated round surfaces these are mostly single facets, and they cost nodes) or none")
 
 
-def frontend_options(noise: float | None, residual: str | None = None):
-    """The front end's options for ``--noise`` (None: the input's default) and
-    ``--residual-surfaces`` (None: the default)."""
+SLOT_HELP = ("also add the planes through cylinder axes where a plane is tangent to the cylinder (where a "
+             "slot's or an arm's straight part ends); off by default: smaller trees for slotted parts and arms "
+             "ending in bosses, larger ones for many other parts")
+
+
+def frontend_options(noise: float | None, residual: str | None = None, slot_planes: bool = False):
+    """The front end's options for ``--noise`` (None: the input's default),
+    ``--residual-surfaces`` (None: the default) and ``--slot-planes``."""
     from dataclasses import replace
 
     from ..errors import InputError
     from ..geometry.frontend import FrontendOptions
     from ..geometry.tolerances import Tolerances
 
-    options = FrontendOptions()
+    options = FrontendOptions(slot_planes=bool(slot_planes))
     if residual is not None:
         if noise and residual != "none":
             raise InputError(f"--residual-surfaces {residual} fits exact patches of a clean mesh; it does not apply "
@@ -78,6 +83,7 @@ def register(subparsers) -> None:
     parser.add_argument("--max-memory", type=_positive_int, default=None, metavar="MB", help="memory budget of sampling in MB (default 1024)")
     parser.add_argument("--noise", type=noise_level, default=None, metavar="FRACTION", help=NOISE_HELP)
     parser.add_argument("--residual-surfaces", choices=tuple(RESIDUAL_CHOICES), default=None, help=RESIDUAL_HELP)
+    parser.add_argument("--slot-planes", action="store_true", help=SLOT_HELP)
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     parser.set_defaults(func=run)
 
@@ -88,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     from ..output import atomic_output, check_output_path
 
     check_output_path(args.output, args.force)
-    options = frontend_options(args.noise, args.residual_surfaces)
+    options = frontend_options(args.noise, args.residual_surfaces, args.slot_planes)
     if args.segment_size is not None:
         options = replace(options, max_segment_size=args.segment_size)
     if args.max_memory is not None:

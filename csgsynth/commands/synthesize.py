@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from .detect import NOISE_HELP, RESIDUAL_CHOICES, RESIDUAL_HELP, frontend_options, noise_level
+from .detect import NOISE_HELP, RESIDUAL_CHOICES, RESIDUAL_HELP, SLOT_HELP, frontend_options, noise_level
 
 BSH_SUFFIX = ".bsh.json"
 
@@ -76,6 +76,7 @@ def register(subparsers) -> None:
                              "wall-clock budgets")
     parser.add_argument("--noise", type=noise_level, default=None, metavar="FRACTION", help=NOISE_HELP)
     parser.add_argument("--residual-surfaces", choices=tuple(RESIDUAL_CHOICES), default=None, help=RESIDUAL_HELP)
+    parser.add_argument("--slot-planes", action="store_true", help=SLOT_HELP)
     parser.add_argument("--volume-samples", type=int, default=1_000_000, help="validation samples (0: skip)")
     parser.add_argument("--report", default=None, help="also write the result's metrics as JSON here")
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")
@@ -106,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
     for path in outputs:
         check_output_path(path, args.force)
     minimizer = _minimizer(args.minimizer)
-    options = frontend_options(args.noise, args.residual_surfaces)
+    options = frontend_options(args.noise, args.residual_surfaces, args.slot_planes)
     if bsh_target is not None and args.bsh_resolution < 8:
         raise InputError(f"--bsh-resolution must be at least 8, got {args.bsh_resolution}")
     if not Path(args.model).exists():

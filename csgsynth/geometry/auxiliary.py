@@ -19,6 +19,13 @@ most reduces the number of samples disagreeing with their CIT's majority label i
 added, until no candidate removes at least ``min_gain`` samples; then the best pair
 of candidates is added if together they remove ``2 * min_gain`` (a cell that only two
 planes at once split off), and the greedy goes on.
+
+*Slot planes* (:func:`slot_planes`) are added without that test: where a plane is
+tangent to a cylinder, as the sides of a slot, an arm ending in a boss or a tab with a
+rounded end are, the plane through the cylinder's axis perpendicular to it, which is
+where the straight part ends. A tree needs it to write the slot as a box and two
+cylinders (130: 29 -> 17 nodes), but it lowers no impurity, since the cylinders alone
+already separate the inside from the outside.
 """
 
 from __future__ import annotations
@@ -225,6 +232,53 @@ def distinct_planes(planes, existing, *, angle_tol: float, offset_tol: float) ->
             normals[count], offsets[count] = n, plane.offset
             count += 1
     return kept
+
+
+def slot_planes(surfaces, *, tol: float, angle_tol: float = math.radians(0.5),
+                offset_tol: float = 0.0) -> list[Plane]:
+    """Planes through cylinder axes where a plane of ``surfaces`` is tangent to the cylinder.
+
+    For every cylinder and every plane parallel to its axis whose distance from the
+    axis is the radius within ``tol``, the plane through the axis perpendicular to
+    that plane, when its normal is already a plane normal of ``surfaces`` (a direction
+    the part has faces in; a tangent to a round face at an odd angle gives none).
+
+    Parameters
+    ----------
+    surfaces : sequence of Surface
+    tol : float
+        Length within which a plane counts as tangent.
+    angle_tol : float
+        Radians, for "parallel" and "the same direction".
+    offset_tol : float
+        Planes within this of one of ``surfaces`` (or of an earlier slot plane) are
+        dropped (:func:`distinct_planes`).
+
+    Returns
+    -------
+    planes : list of Plane
+        Oriented along the canonical direction, in surface order.
+    """
+    planes = [s for s in surfaces if isinstance(s, Plane)]
+    if not planes:
+        return []
+    normals = np.array([p.normal for p in planes], dtype=float)
+    offsets = np.array([p.offset for p in planes], dtype=float)
+    sin_limit, cos_limit = math.sin(angle_tol), math.cos(angle_tol)
+    out: list[Plane] = []
+    for cylinder in surfaces:
+        if not isinstance(cylinder, Cylinder):
+            continue
+        axis = np.asarray(canonical_axis(cylinder.axis))
+        origin = np.asarray(cylinder.point, dtype=float)
+        parallel = np.abs(normals @ axis) <= sin_limit
+        tangent = parallel & (np.abs(np.abs(normals @ origin - offsets) - cylinder.radius) <= tol)
+        for n in normals[tangent]:
+            d = np.cross(axis, n)
+            d = np.asarray(canonical_axis(tuple(d / np.linalg.norm(d))))
+            if np.any(np.abs(normals @ d) >= cos_limit):
+                out.append(Plane(tuple(d), float(origin @ d)))
+    return distinct_planes(out, surfaces, angle_tol=angle_tol, offset_tol=offset_tol)
 
 
 def misclassified(groups: np.ndarray, labels: np.ndarray) -> int:
@@ -511,6 +565,7 @@ __all__ = [
     "surface_directions",
     "anchor_planes",
     "distinct_planes",
+    "slot_planes",
     "misclassified",
     "select_by_impurity",
     "auxiliary_planes",

@@ -34,7 +34,7 @@ import numpy as np
 from ..csg.surfaces import Surface
 from ..errors import InputError
 from ..problem import Problem
-from .auxiliary import auxiliary_planes, surface_faces
+from .auxiliary import auxiliary_planes, slot_planes, surface_faces
 from .cit import VolumeSamples, cits_from_samples, impure_volume_fraction, sign_matrix, unseen_cell_samples, volume_samples
 from .labels import label_points
 from .regularize import regularize
@@ -114,6 +114,14 @@ class FrontendOptions:
         adds are slivers one sample wide, which the describability check needs (068's
         Algorithm 1 error 1.74% -> 0.42%) but which trees must then carve (011 15 ->
         19 nodes, 068 323 -> 338, for no smaller volume error).
+    slot_planes : bool
+        After the auxiliary planes, add the planes through cylinder axes where a
+        plane is tangent to the cylinder (:func:`.auxiliary.slot_planes`: where a
+        slot's or an arm's straight part ends), which no impurity test asks for but
+        which let a tree write the slot as a box and cylinders. Off by default: on
+        the benchmark they shrink 130's tree (29 -> 17 nodes) but the extra cells
+        cost more models than they help (041 39 -> 49, 081 81 -> 103;
+        ``benchmarks/results/slot/inversecsg.md``).
     """
 
     margin: float = 0.02
@@ -135,6 +143,7 @@ class FrontendOptions:
     residual_surfaces: bool | tuple[str, ...] = DEFAULT_RESIDUAL
     refine_rounds: int = 0
     refine_min_share: float = 1e-4
+    slot_planes: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -298,6 +307,11 @@ def build_problem(
         seed=seed,
         uniform=samples.uniform,
     )
+    slots: tuple = ()
+    if options.slot_planes:
+        slots = tuple(slot_planes(detected + aux, tol=options.on_surface_tol * diag, angle_tol=angle_tol,
+                                  offset_tol=1e-4 * diag))
+        aux = aux + slots
     surfaces = detected + aux
     lap("auxiliary")
 
@@ -348,6 +362,7 @@ def build_problem(
         "options": _jsonable(asdict(options)),
         "detected_surfaces": len(detected),
         "auxiliary_planes": len(aux),
+        "slot_planes": len(slots),
         "samples": int(len(samples.points)),
         "uniform_samples": int(samples.uniform.sum()),
     }
@@ -362,6 +377,7 @@ def build_problem(
         "ransac_runs": int(detector_stats.get("runs", 0)),
         "ransac_deadline_reached": bool(detector_stats.get("deadline_reached", False)),
         "auxiliary_planes": len(aux),
+        "slot_planes": len(slots),
         "solids": {k: int(v) for k, v in sorted(Counter(s.kind for s in solids).items())},
         "samples": int(len(samples.points)),
         "cits": int(len(cits.points)),
