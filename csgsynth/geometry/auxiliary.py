@@ -20,12 +20,13 @@ added, until no candidate removes at least ``min_gain`` samples; then the best p
 of candidates is added if together they remove ``2 * min_gain`` (a cell that only two
 planes at once split off), and the greedy goes on.
 
-*Slot planes* (:func:`slot_planes`) are added without that test: where a plane is
-tangent to a cylinder, as the sides of a slot, an arm ending in a boss or a tab with a
-rounded end are, the plane through the cylinder's axis perpendicular to it, which is
-where the straight part ends. A tree needs it to write the slot as a box and two
-cylinders (130: 29 -> 17 nodes), but it lowers no impurity, since the cylinders alone
-already separate the inside from the outside.
+*Slot planes* (:func:`slot_planes`, optional) are added without that test: where a
+plane is tangent to a cylinder, as the sides of an arm ending in a boss of its width,
+of a tab with a rounded end or of a slot are, the plane through the cylinder's axis
+perpendicular to it, which is where the straight part ends. Where the arm ends inside
+a boss (a union) no sample's label depends on that plane, so the impurity test never
+asks for it, yet a tree needs it to write the arm as one box from axis to axis (130:
+29 -> 17 nodes).
 """
 
 from __future__ import annotations
