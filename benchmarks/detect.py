@@ -31,6 +31,7 @@ import trimesh
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from csgsynth.bench.inversecsg import noisy_mesh as noisy  # noqa: E402
 from csgsynth.csg.evaluate import bounds as tree_bounds  # noqa: E402
 from csgsynth.csg.evaluate import surfaces as tree_surfaces  # noqa: E402
 from csgsynth.csg.scad import read_scad  # noqa: E402
@@ -106,14 +107,6 @@ def ground_truth_check(folder: Path, mesh: trimesh.Trimesh, detected, diag: floa
         if not any(same_surface(surface, d, diag=diag) for d in detected):
             misses.append({"kind": surface.kind, "params": surface.params(), "area_fraction": fraction})
     return {"truth_surfaces": len(truth), "carrying_area": len(carrying), "misses": misses}
-
-
-def noisy(mesh: trimesh.Trimesh, level: float, seed: int) -> trimesh.Trimesh:
-    """``mesh`` with seeded Gaussian vertex noise of RMS displacement ``level * diag``."""
-    rng = np.random.default_rng(seed)
-    sigma = level * bbox_diagonal(mesh) / np.sqrt(3.0)
-    verts = np.asarray(mesh.vertices) + rng.normal(0.0, sigma, size=mesh.vertices.shape)
-    return trimesh.Trimesh(verts, np.asarray(mesh.faces), process=False)
 
 
 def run_model(folder: Path, *, seed: int, runs: int, noise: float, remesh: bool, tolerances: Tolerances) -> dict:

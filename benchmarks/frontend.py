@@ -38,6 +38,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from csgsynth.bench.inversecsg import noisy_mesh as noisy  # noqa: E402
 from csgsynth.csg.evaluate import inside as tree_inside, node_count  # noqa: E402
 from csgsynth.csg.surfaces import Cone, Cylinder, Plane, Sphere, Torus  # noqa: E402
 from csgsynth.encodings.template import literals_from_problem  # noqa: E402
@@ -214,15 +215,6 @@ def ground_truth(model_dir: Path, mesh, problem) -> dict:
         "gt_bounding": len(bounding),
         "gt_unmatched": rows,
     }
-
-
-def noisy(mesh, level: float, seed: int):
-    """Copy of ``mesh`` with Gaussian vertex noise of RMS ``level`` x diagonal."""
-    rng = np.random.default_rng(seed)
-    out = mesh.copy()
-    sigma = level * diagonal(mesh) / math.sqrt(3.0)
-    out.vertices = np.asarray(mesh.vertices) + rng.normal(0.0, sigma, mesh.vertices.shape)
-    return out
 
 
 def noise_oracle(mesh, noisy_mesh, mc: int, seed: int, options, clean=None) -> dict:

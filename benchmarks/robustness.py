@@ -44,10 +44,8 @@ import trimesh
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from detect import noisy  # noqa: E402
-
+from csgsynth.bench.inversecsg import noisy_mesh as noisy  # noqa: E402
 from csgsynth.geometry.detect import detect_surfaces  # noqa: E402
 from csgsynth.geometry.frontend import FrontendOptions, GivenSurfaces, build_problem  # noqa: E402
 from csgsynth.geometry.io import load_mesh  # noqa: E402

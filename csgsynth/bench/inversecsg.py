@@ -82,6 +82,19 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
     return row
 
 
+def noisy_mesh(mesh, level: float, seed: int):
+    """A copy of ``mesh`` with seeded Gaussian vertex noise of RMS displacement
+    ``level`` times its bounding-box diagonal (the noise rows of the detection and
+    front-end benchmarks)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    sigma = level * float(np.linalg.norm(np.ptp(np.asarray(mesh.bounds, float), axis=0))) / np.sqrt(3.0)
+    out = mesh.copy()
+    out.vertices = np.asarray(mesh.vertices) + rng.normal(0.0, sigma, mesh.vertices.shape)
+    return out
+
+
 def benchmark_mesh(folder) -> tuple:
     """A model's ``csg_high_res.off`` and a note: validated by ``load_mesh``, or, for the
     meshes it refuses (some touch themselves along an edge), as trimesh reads it."""
