@@ -42,6 +42,7 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
     from ..csg.evaluate import node_count
     from ..csg.scad import read_scad
     from ..csg.serialize import dumps
+    from ..geometry.frontend import FrontendOptions
     from ..metrics import hausdorff_rel, rel_volume_error
     from ..synth.run import synthesize
 
@@ -54,8 +55,6 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
     if note:
         row["mesh_note"] = note
     start = time.perf_counter()
-    from ..geometry.frontend import FrontendOptions
-
     result = synthesize(mesh, seed=seed, timeout=timeout, jobs=jobs, backend=backend, volume_samples=volume_samples,
                         scheduler=scheduler, frontend_options=FrontendOptions(slot_planes=slot_planes))
     row["seconds"] = time.perf_counter() - start
@@ -172,7 +171,7 @@ def foreign_surfaces(tree, problem, *, min_cits: int = 3) -> list:
     from ..csg.tree import Leaf, walk
 
     points = np.asarray(problem.points, float)
-    ours = np.array([s.inside(points) for s in problem.surfaces]).reshape(-1, len(points))
+    ours = np.asarray(problem.signs, dtype=bool).T  # (k, m): each surface's inside on the representatives
     found, seen = [], set()
     for node in walk(tree):
         if not isinstance(node, Leaf):
