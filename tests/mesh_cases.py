@@ -154,3 +154,17 @@ BAD_CASES = [
     ("far from the origin", lambda d: write_off(d / "far.off", box().vertices + 1e12, box().faces), r"too far from the origin"),
     ("header beyond the face limit", lambda d: _huge_header(d / "huge_header.off"), r"3,000,000,000 faces is more than the limit"),
 ]
+
+
+def benchmark_folder(root: Path, name: str, tree, sketch: str | None = None) -> Path:
+    """A model folder of our own laid out as the InverseCSG benchmark's are:
+    ``root/data/name/csg_high_res.off`` meshed from ``tree``, and ``sketch_final.scad``
+    holding ``sketch`` when given. Returns ``root/data`` (what the scripts' ``--data`` takes)."""
+    from csgsynth.csg.mesh import to_trimesh
+
+    folder = Path(root) / "data" / name
+    folder.mkdir(parents=True)
+    to_trimesh(tree).export(folder / "csg_high_res.off")
+    if sketch is not None:
+        (folder / "sketch_final.scad").write_text(sketch)
+    return folder.parent

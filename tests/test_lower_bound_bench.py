@@ -7,7 +7,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import lower_bound as bench  # noqa: E402
-from csgsynth.csg.mesh import to_trimesh  # noqa: E402
+from mesh_cases import benchmark_folder  # noqa: E402
 from csgsynth.csg.serialize import dumps  # noqa: E402
 from csgsynth.csg.solids import Box, CappedCone  # noqa: E402
 from csgsynth.csg.tree import Leaf  # noqa: E402
@@ -22,10 +22,7 @@ CLIPPED = f"""intersection() {{
 
 
 def test_the_row_refutes_the_smaller_counts_and_keeps_other_rows(tmp_path):
-    data = tmp_path / "data" / "900"
-    data.mkdir(parents=True)
-    to_trimesh(PLATE).export(data / "csg_high_res.off")
-    (data / "sketch_final.scad").write_text(CLIPPED)
+    data = benchmark_folder(tmp_path, "900", PLATE, CLIPPED)
     trees = tmp_path / "trees"
     trees.mkdir()
     # Our "tree" here is a deliberately padded one (7 nodes), so that the bound has
@@ -34,7 +31,7 @@ def test_the_row_refutes_the_smaller_counts_and_keeps_other_rows(tmp_path):
     (trees / "900.json").write_text(dumps(padded))
     out = tmp_path / "lower_bound.json"
     out.write_text(json.dumps({"models": [{"model": "899", "status": "kept"}]}))
-    assert bench.main(["--data", str(tmp_path / "data"), "--trees", str(trees), "--out", str(out), "--time", "120"]) == 0
+    assert bench.main(["--data", str(data), "--trees", str(trees), "--out", str(out), "--time", "120"]) == 0
     rows = {r["model"]: r for r in json.loads(out.read_text())["models"]}
     assert rows["899"] == {"model": "899", "status": "kept"}
     row = rows["900"]

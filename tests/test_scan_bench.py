@@ -10,7 +10,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import scan as bench  # noqa: E402
-from csgsynth.csg.mesh import to_trimesh  # noqa: E402
+from mesh_cases import benchmark_folder  # noqa: E402
 from csgsynth.csg.solids import Box  # noqa: E402
 from csgsynth.csg.tree import Leaf  # noqa: E402
 
@@ -21,11 +21,9 @@ STEP = Leaf(Box.from_bounds([0, 0, 0], [4, 2, 1])) | Leaf(Box.from_bounds([0, 0,
 @pytest.mark.scan
 @pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
 def test_a_scan_row_of_a_stepped_block(tmp_path):
-    folder = tmp_path / "data" / "901"
-    folder.mkdir(parents=True)
-    to_trimesh(STEP).export(folder / "csg_high_res.off")
+    data = benchmark_folder(tmp_path, "901", STEP)
     out = tmp_path / "scan.json"
-    assert bench.main(["--data", str(tmp_path / "data"), "--models", "901", "--points", "4000", "--seeds", "0",
+    assert bench.main(["--data", str(data), "--models", "901", "--points", "4000", "--seeds", "0",
                        "--synthesize", "30", "--out", str(out)]) == 0
     (row,) = json.loads(out.read_text())["rows"]
     assert row["model"] == "901" and row["points"] == 4000

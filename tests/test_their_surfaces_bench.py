@@ -11,6 +11,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import their_surfaces as bench  # noqa: E402
 from csgsynth.bench.inversecsg import foreign_surfaces  # noqa: E402
+from mesh_cases import benchmark_folder  # noqa: E402
 from csgsynth.csg.mesh import to_trimesh  # noqa: E402
 from csgsynth.csg.scad import read_scad  # noqa: E402
 from csgsynth.csg.solids import Box, CappedCone  # noqa: E402
@@ -44,12 +45,9 @@ def read_scad_text(tmp_path: Path, text: str):
 
 
 def test_the_rows_say_what_was_added_and_both_trees_are_valid(tmp_path):
-    folder = tmp_path / "data" / "900"
-    folder.mkdir(parents=True)
-    to_trimesh(PLATE).export(folder / "csg_high_res.off")
-    (folder / "sketch_final.scad").write_text(HALVES)
+    data = benchmark_folder(tmp_path, "900", PLATE, HALVES)
     out = tmp_path / "their_surfaces.json"
-    assert bench.main(["--data", str(tmp_path / "data"), "--models", "900", "--timeout", "60", "--jobs", "1",
+    assert bench.main(["--data", str(data), "--models", "900", "--timeout", "60", "--jobs", "1",
                        "--volume-samples", "100000", "--out", str(out)]) == 0
     row = json.loads(out.read_text())["models"][0]
     assert row["model"] == "900" and row["inversecsg_nodes"] == 5 and row["added"] == {"plane": 1}
@@ -58,4 +56,4 @@ def test_the_rows_say_what_was_added_and_both_trees_are_valid(tmp_path):
     for r in (ours, plus):
         assert r["valid"] and r["cit_errors"] == 0 and r["volume_errors"] == 0
         assert r["rel_volume_error"] < 0.01
-    assert bench.main(["--data", str(tmp_path / "data"), "--models", "901", "--out", str(out)]) == 2
+    assert bench.main(["--data", str(data), "--models", "901", "--out", str(out)]) == 2
