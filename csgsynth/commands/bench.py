@@ -31,6 +31,9 @@ def register(subparsers) -> None:
     parser.add_argument("--slot-planes", action="store_true",
                         help="front end with slot planes (an ablation: write --results to a folder of its own, "
                              "its trees go beside it)")
+    parser.add_argument("--restarts", type=int, default=3,
+                        help="whole runs again with seeds SEED+1 ... SEED+N on models of at most 10 HAC segments, "
+                             "the smallest valid tree kept (default 3; 0: one run per model)")
     parser.add_argument("--rerun-failed", action="store_true", help="also rerun models whose last record failed")
     parser.set_defaults(func=run)
 
@@ -51,9 +54,14 @@ def run(args) -> int:
     # On a LocalCluster of --jobs workers (one per core) every worker already runs a
     # model, so parts sent to it only compete for the same cores: off by default there.
     split_parts = bool(args.scheduler) if args.split_parts is None else args.split_parts
+    if args.restarts < 0:
+        raise InputError(f"--restarts must be 0 or more, got {args.restarts}")
+    extra = {"slot_planes": True} if args.slot_planes else {}
+    if args.restarts:  # a task's key holds only the options given, so runs without restarts keep theirs
+        extra["restarts"] = args.restarts
     tasks = benchmark_tasks(data, args.models, seed=args.seed, timeout=args.timeout, backend=args.backend,
                             volume_samples=args.volume_samples, trees_dir=str(results.parent / "trees"),
-                            split_parts=split_parts, **({"slot_planes": True} if args.slot_planes else {}))
+                            split_parts=split_parts, **extra)
     store = ResultStore(results)
     start = time.perf_counter()
     summary = run_tasks(tasks, store, jobs=args.jobs, scheduler=args.scheduler, time_limit=args.task_time_limit,

@@ -77,6 +77,11 @@ def register(subparsers) -> None:
     parser.add_argument("--noise", type=noise_level, default=None, metavar="FRACTION", help=NOISE_HELP)
     parser.add_argument("--residual-surfaces", choices=tuple(RESIDUAL_CHOICES), default=None, help=RESIDUAL_HELP)
     parser.add_argument("--slot-planes", action="store_true", help=SLOT_HELP)
+    parser.add_argument("--restarts", type=int, default=0,
+                        help="on a problem of at most --restart-max-segments HAC segments, whole runs again with "
+                             "seeds SEED+1 ... SEED+N (front end too), keeping the smallest valid tree (default 0)")
+    parser.add_argument("--restart-max-segments", type=int, default=10,
+                        help="largest problem, in HAC segments, that --restarts applies to (default 10)")
     parser.add_argument("--volume-samples", type=int, default=1_000_000, help="validation samples (0: skip)")
     parser.add_argument("--report", default=None, help="also write the result's metrics as JSON here")
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")
@@ -123,7 +128,8 @@ def run(args: argparse.Namespace) -> int:
                         size_conflicts=(args.attempt_conflicts // 2) or None, solid_leaves=not args.plane_leaves,
                         volume_samples=args.volume_samples, greedy_path=not args.no_greedy_path,
                         complement_path=not args.no_complement_path, merge=not args.no_merge,
-                        frontend_options=options, progress=progress)
+                        frontend_options=options, progress=progress, restarts=args.restarts,
+                        restart_max_segments=args.restart_max_segments)
     generation = None
     if bsh_target is not None:
         from ..bsh.generate import bsh_from_tree

@@ -87,6 +87,11 @@ class Result:
             shown = ", ".join(f"{r.path} ({r.reason})" for r in fell[:10])
             lines.append(f"fallback (Algorithm 1) on {len(fell)} parts: {shown}"
                          + (f" and {len(fell) - 10} more (all in the report's segments)" if len(fell) > 10 else ""))
+        restarts = self.info.get("restarts")
+        if restarts:
+            runs = ", ".join(f"seed {s}: {n}" for s, n in zip(restarts["seeds"], restarts["nodes"]))
+            lines.append(f"restarts: {runs} nodes; kept seed {restarts['kept_seed']}"
+                         + (f" ({restarts['skipped']})" if restarts.get("skipped") else ""))
         from ..geometry.detect import DEFAULT_RUNS
 
         front = self.info.get("frontend") or {}

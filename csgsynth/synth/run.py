@@ -107,6 +107,18 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
     return front.problem, mesh, dict(front.timings), dict(front.stats)
 
 
+# Restarts (``synthesize(restarts=...)``) run only on problems with at most this many
+# HAC segments of the positives: the small ones, whose whole run takes seconds. Whole
+# runs with seeds 1-3 beside seed 0 (session 16, the front end reseeded too): 130 29 ->
+# 21 nodes (seed 1), 169 23 -> 21 (seed 3), 011 15 -> 11 (seed 3), and 148 (15
+# segments) 61 -> 57 (seed 3); which seed wins is not predictable, and reseeding
+# synthesis alone (the same problem) left 130 at 29 with every seed. A restart costs
+# about 0.7 of the first run (no volume samples); the 20 benchmark models of at most 15
+# segments spent 351 s in their first runs, those of at most 10 segments 231 s, so
+# three restarts of the latter fit in the 50-model benchmark's 30 minutes.
+RESTART_MAX_SEGMENTS = 10
+
+
 def synthesize(
     model,
     *,
@@ -129,6 +141,8 @@ def synthesize(
     greedy_path: bool = True,
     complement_path: bool = True,
     merge: bool = True,
+    restarts: int = 0,
+    restart_max_segments: int = RESTART_MAX_SEGMENTS,
 ) -> Result:
     """Synthesize a compact CSG tree for ``model``.
 
@@ -209,10 +223,116 @@ def synthesize(
         :data:`MERGE_TIME` s, within ``timeout``): the union of part optima is not the
         optimum of the whole (model 096: 23 -> 19 nodes). ``metrics["nodes_before_merge"]``
         and ``info["merge"]`` say what it did.
+    restarts : int
+        Whole runs again (front end included, when ``model`` is a mesh) with seeds
+        ``seed + 1`` ... ``seed + restarts``, when the first run's problem has at most
+        ``restart_max_segments`` HAC segments of the positives; the smallest tree that
+        is valid (every CIT of its own problem, and the volume samples, checked for
+        the kept run only) is returned, the first run's on a tie. Both the surfaces
+        RANSAC finds and the search's path through them depend on the seed, and on a
+        small problem another seed's whole run often ends smaller (model 169: 23, 25,
+        27 and 21 nodes with seeds 0-3). The same ``seed`` gives the same tree. Within
+        ``timeout``, a restart starts only while at least the first run's time is
+        left (``info["restarts"]["skipped"]`` says why any did not run).
+        ``metrics["restarts"]`` counts the restarts run, ``metrics["restart_seed"]``
+        is the kept run's seed and ``metrics["restart_nodes"]`` every run's node count.
+    restart_max_segments : int
+        See ``restarts`` (default :data:`RESTART_MAX_SEGMENTS`).
 
     Returns
     -------
     Result
+    """
+    if isinstance(restarts, bool) or not isinstance(restarts, (int, np.integer)) or restarts < 0:
+        raise InputError(f"restarts must be a number of runs, 0 or more, got {restarts!r}")
+    if restart_max_segments < 1:
+        raise InputError(f"restart_max_segments must be at least 1, got {restart_max_segments}")
+    wall_start = time.time()
+    report = progress or (lambda stage, message: None)
+    common = dict(backend=backend, jobs=jobs, attempt_time=attempt_time, size_time=size_time, max_leaves=max_leaves,
+                  minimizer=minimizer, attempt_conflicts=attempt_conflicts, size_conflicts=size_conflicts,
+                  solid_leaves=solid_leaves, frontend_options=frontend_options, progress=progress,
+                  scheduler=scheduler, scheduler_min_segments=scheduler_min_segments, greedy_path=greedy_path,
+                  complement_path=complement_path, merge=merge)
+    first, mesh = _synthesize_once(model, seed=seed, timeout=timeout, volume_samples=volume_samples, **common)
+    if not restarts:
+        return first
+    first_seconds = time.time() - wall_start
+    runs = [first]
+    segments = len({int(v) for v in first.problem.segments if v >= 0}) or 1
+    skipped = ""
+    if segments > restart_max_segments:
+        skipped = f"{segments} HAC segments: restarts only on problems of at most {restart_max_segments}"
+    for i in range(1, restarts + 1 if not skipped else 1):
+        left = None if timeout is None else timeout - (time.time() - wall_start)
+        if left is not None and left < first_seconds:
+            skipped = (f"restarts {i}-{restarts} not run: {left:.0f} s of the timeout left, "
+                       f"the first run took {first_seconds:.0f} s")
+            break
+        report("restart", f"run {i + 1} of {restarts + 1}, seed {seed + i} (smallest so far "
+                          f"{min(r.metrics['nodes'] for r in runs)} nodes)")
+        run, _ = _synthesize_once(model, seed=seed + i, timeout=left, volume_samples=0, **common)
+        runs.append(run)
+    chosen, kept = first, 0
+    clock = time.perf_counter()
+    for i in sorted(range(1, len(runs)), key=lambda i: (runs[i].metrics["nodes"], i)):
+        run = runs[i]
+        if run.metrics["nodes"] >= first.metrics["nodes"] and first.metrics["valid"]:
+            break
+        if run.metrics["cit_errors"]:
+            continue
+        metrics = dict(run.metrics)
+        if mesh is not None and volume_samples > 0:
+            errors, checked, mesh_errors = volume_check(run.tree, run.problem, mesh, volume_samples, seed + i)
+            metrics.update(volume_errors=errors, volume_samples=checked, volume_mesh_disagreements=mesh_errors,
+                           valid=errors == 0)
+            if errors:
+                report("restart", f"seed {seed + i}: {errors} volume samples misclassified; not kept")
+                continue
+        chosen, kept = dataclasses.replace(run, metrics=metrics), i
+        break
+    seconds = time.time() - wall_start
+    nodes = [r.metrics["nodes"] for r in runs]
+    if kept:
+        report("restart", f"seed {seed + kept}'s tree is the smallest ({nodes[kept]} against {nodes[0]} nodes): kept")
+    timing = {**chosen.info.get("timing", {}), "restarts": seconds - first_seconds, "total": seconds}
+    if kept:
+        timing["validate"] = timing.get("validate", 0.0) + time.perf_counter() - clock
+    restart_info = {"seeds": [seed + i for i in range(len(runs))], "nodes": nodes,
+                    "cit_valid": [r.metrics["cit_errors"] == 0 for r in runs], "kept_seed": seed + kept,
+                    "skipped": skipped, "max_segments": restart_max_segments}
+    options = {**chosen.info.get("options", {}), "seed": seed, "restarts": restarts,
+               "restart_max_segments": restart_max_segments}
+    return dataclasses.replace(
+        chosen, metrics={**chosen.metrics, "restarts": len(runs) - 1, "restart_seed": seed + kept, "restart_nodes": nodes},
+        info={**chosen.info, "timing": timing, "options": options, "restarts": restart_info})
+
+
+def _synthesize_once(
+    model,
+    *,
+    seed: int = 0,
+    timeout: float | None = None,
+    backend: str = "sat",
+    jobs: int = 1,
+    attempt_time: float | None = None,
+    size_time: float | None = 2.0,
+    max_leaves: int = 16,
+    minimizer: str | None = "setcover-sat",
+    attempt_conflicts: int | None = 20_000,
+    size_conflicts: int | None = 10_000,
+    solid_leaves: bool = True,
+    volume_samples: int = 1_000_000,
+    frontend_options=None,
+    progress=None,
+    scheduler: str | None = None,
+    scheduler_min_segments: int = DASK_MIN_SEGMENTS,
+    greedy_path: bool = True,
+    complement_path: bool = True,
+    merge: bool = True,
+) -> tuple[Result, object]:
+    """One run of :func:`synthesize` (no restarts): the result, and the mesh the front end
+    saw (None when ``model`` is a problem). The parameters are :func:`synthesize`'s.
     """
     start = time.perf_counter()
     wall_start = time.time()
@@ -392,7 +512,7 @@ def synthesize(
                         "greedy_path": greedy_path, "complement_path": greedy_path and complement_path,
                         "merge": merge},
             "optimization": optimization, "merge": merge_info}
-    return Result(tree, problem, metrics, info, tuple(records))
+    return Result(tree, problem, metrics, info, tuple(records)), mesh
 
 
 # Above this many nodes the optimization pass compares trees by their plain node count:
@@ -579,4 +699,4 @@ def volume_check(tree: Node, problem: Problem, mesh, n: int, seed: int, mesh_sam
     return errors, int(keep.sum()), mesh_errors
 
 
-__all__ = ["DASK_MIN_SEGMENTS", "synthesize", "load_input", "optimize_result", "volume_check"]
+__all__ = ["DASK_MIN_SEGMENTS", "RESTART_MAX_SEGMENTS", "synthesize", "load_input", "optimize_result", "volume_check"]
