@@ -41,6 +41,11 @@ PYTEST_ARGS ?=
 test: $(STAMP)
 	$(PY) -m pytest -n $(JOBS) -q $(PYTEST_ARGS)
 
+# The restart ablation's models: those whose problems have at most 10 HAC segments of the
+# positives (RESTART_MAX_SEGMENTS), where synthesize(restarts=N) runs again; on the others
+# it is one run, as in the main benchmark.
+RESTART_MODELS = 011 041 067 096 101 112 130 157 159 161 162 167 168 169 170 176
+
 bench: $(STAMP)
 	$(PY) benchmarks/io_eval.py --data $(DATA)
 	$(PY) benchmarks/frontend.py --data $(DATA) --noise-models
@@ -54,6 +59,9 @@ bench: $(STAMP)
 	mkdir -p benchmarks/results/slot
 	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 150 --task-time-limit 290 \
 		--slot-planes --results benchmarks/results/slot/inversecsg.jsonl
+	mkdir -p benchmarks/results/restarts
+	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 150 --task-time-limit 290 \
+		--restarts 3 --models $(RESTART_MODELS) --results benchmarks/results/restarts/inversecsg.jsonl
 	$(PY) benchmarks/their_surfaces.py --data $(DATA)
 	$(PY) benchmarks/lower_bound.py --data $(DATA) --time 600
 	for part in inflated shipped qubo qubo-random report; do $(PY) benchmarks/minimizers.py $$part --data $(DATA) || exit 1; done

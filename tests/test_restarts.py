@@ -102,3 +102,22 @@ def test_restarts_on_a_benchmark_model_keep_the_first_smallest_valid_run():
     assert result.metrics["restart_seed"] == nodes.index(min(nodes))
     assert np.array_equal(inside(result.tree, result.problem.points), result.problem.labels)
     assert result.metrics["valid"] and result.metrics["volume_samples"] > 0
+
+
+def test_the_benchmark_table_shows_restart_time_apart_from_the_front_end():
+    from csgsynth.bench.inversecsg import markdown_table
+
+    timing = {"detect": 2.0, "sample": 1.0, "synth": 5.0, "merge": 3.0, "restarts": 40.0, "total": 52.0}
+    kept = {"status": "ok", "nodes": 11, "seed": 0, "restarts": 3, "restart_seed": 3, "restart_nodes": [15, 17, 15, 11],
+            "timing": timing, "valid": True}
+    single = {"status": "ok", "nodes": 9, "seed": 0, "restarts": 0, "restart_seed": 0, "restart_nodes": [9],
+              "timing": {"detect": 1.0, "synth": 2.0, "total": 3.0}, "valid": True}
+    failed = {"status": "timeout", "error": "over the limit"}
+    table = markdown_table({"011": kept, "067": single, "068": failed})
+    rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in table.splitlines() if line.startswith("| 0")}
+    head = table.splitlines()[0].split(" | ")
+    front, merge, restarts = head.index("front s"), head.index("merge s"), head.index("restarts s")
+    assert rows["011"][front] == "3.0" and rows["011"][merge] == "3.0" and rows["011"][restarts] == "40.0"
+    assert rows["067"][restarts] == "–"
+    assert all(line.count("|") == table.splitlines()[0].count("|") for line in table.splitlines()[:5])
+    assert "a restart's tree kept on 1 of the 1 restarted" in table

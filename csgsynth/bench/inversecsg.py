@@ -215,22 +215,25 @@ def markdown_table(records: dict[str, dict]) -> str:
 
     head = ("| model | status | nodes | plane leaves | InverseCSG | its vol. err (round) | truth | valid | rel. vol. err | Hausdorff "
             "| front s | synth s "
-            "| opt s | greedy s | total s | path | optimal / parts | fallback |")
+            "| opt s | greedy s | merge s | restarts s | total s | path | optimal / parts | fallback |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     done = []
     for model, r in records.items():
         if r.get("status") != "ok":
-            lines.append(f"| {model} | {r.get('status')}: {str(r.get('error', ''))[:50]} |" + " |" * 16)
+            lines.append(f"| {model} | {r.get('status')}: {str(r.get('error', ''))[:50]} |" + " |" * (head.count("|") - 3))
             continue
         done.append(r)
         t = r.get("timing", {})
-        front = sum(v for k, v in t.items() if k not in ("synth", "simplify", "optimize", "contract", "validate", "total", "greedy", "literals"))
+        front = sum(v for k, v in t.items() if k not in ("synth", "simplify", "optimize", "contract", "validate", "total",
+                                                          "greedy", "literals", "merge", "restarts"))
+        restarts = fmt(t.get("restarts") if r.get("restarts") else None, ".1f")
         lines.append(
             f"| {model} | ok | {r['nodes']} | {fmt(r.get('nodes_before_contract'), 'd')} "
             f"| {fmt(r.get('inversecsg_nodes'), 'd')} | {fmt(r.get('inversecsg_rel_volume_error_round'), '.3%')} "
             f"| {fmt(r.get('gt_nodes'), 'd')} "
             f"| {r.get('valid')} | {fmt(r.get('rel_volume_error'), '.3%')} | {fmt(r.get('hausdorff_rel'), '.3%')} "
-            f"| {front:.1f} | {t.get('synth', 0):.1f} | {t.get('optimize', 0):.1f} | {t.get('greedy', 0):.1f} | {t.get('total', 0):.1f} "
+            f"| {front:.1f} | {t.get('synth', 0):.1f} | {t.get('optimize', 0):.1f} | {t.get('greedy', 0):.1f} | {t.get('merge', 0):.1f} | {restarts} "
+            f"| {t.get('total', 0):.1f} "
             f"| {r.get('path', 'cegis')} "
             f"| {r.get('optimal_segments')} / {r.get('parts')} | {r.get('fallback_segments')}"
             + (f" + {r['greedy_parts']} greedy" if r.get("greedy_parts") else "") + " |")
@@ -245,6 +248,9 @@ def markdown_table(records: dict[str, dict]) -> str:
             + (f" ({sum(r['nodes'] > r['inversecsg_nodes'] and (r.get('inversecsg_rel_volume_error_round') or 0) > 0.01 for r in paired)}"
                " of them where InverseCSG's tree, with its round primitives meshed finely, is more than 1% off the mesh in volume)"
                if any("inversecsg_rel_volume_error_round" in r for r in paired) else "")
+            + (f", a restart's tree kept on {sum(r['restart_seed'] != r.get('seed', 0) for r in done if 'restart_seed' in r)}"
+               f" of the {sum(len(r['restart_nodes']) > 1 for r in done if 'restart_nodes' in r)} restarted"
+               if any(r.get("restarts") for r in done) else "")
             + f", valid: {sum(bool(r.get('valid')) for r in done)}"
             + f", rel. volume error > 1%: {sum((r.get('rel_volume_error') or 0) > 0.01 for r in done)}"
             + f", slowest {max(r['timing'].get('total', 0) for r in done):.0f} s"

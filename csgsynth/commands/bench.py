@@ -31,9 +31,10 @@ def register(subparsers) -> None:
     parser.add_argument("--slot-planes", action="store_true",
                         help="front end with slot planes (an ablation: write --results to a folder of its own, "
                              "its trees go beside it)")
-    parser.add_argument("--restarts", type=int, default=3,
+    parser.add_argument("--restarts", type=int, default=0,
                         help="whole runs again with seeds SEED+1 ... SEED+N on models of at most 10 HAC segments, "
-                             "the smallest valid tree kept (default 3; 0: one run per model)")
+                             "the smallest valid tree kept (default 0: one run per model; an ablation: write "
+                             "--results to a folder of its own)")
     parser.add_argument("--rerun-failed", action="store_true", help="also rerun models whose last record failed")
     parser.set_defaults(func=run)
 

@@ -113,9 +113,12 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
 # 21 nodes (seed 1), 169 23 -> 21 (seed 3), 011 15 -> 11 (seed 3), and 148 (15
 # segments) 61 -> 57 (seed 3); which seed wins is not predictable, and reseeding
 # synthesis alone (the same problem) left 130 at 29 with every seed. A restart costs
-# about 0.7 of the first run (no volume samples); the 20 benchmark models of at most 15
-# segments spent 351 s in their first runs, those of at most 10 segments 231 s, so
-# three restarts of the latter fit in the 50-model benchmark's 30 minutes.
+# about as much as the first run (041 alone: 29 s, then 32, 32 and 30 s), so three of
+# them make a model about four times as slow: on the 19 benchmark models of at most 10
+# segments (benchmarks/results/restarts/, session 17; 130 and 150 had no time left for
+# one within --timeout 150) they took 4 of 17 trees down (011 15 -> 11, 067 17 -> 9,
+# 161 15 -> 13, 169 23 -> 21) in 952 s of restarts, more than the 19 models' first runs
+# (551 s); the benchmark therefore runs them as an ablation, not by default.
 RESTART_MAX_SEGMENTS = 10
 
 
@@ -308,31 +311,12 @@ def synthesize(
         info={**chosen.info, "timing": timing, "options": options, "restarts": restart_info})
 
 
-def _synthesize_once(
-    model,
-    *,
-    seed: int = 0,
-    timeout: float | None = None,
-    backend: str = "sat",
-    jobs: int = 1,
-    attempt_time: float | None = None,
-    size_time: float | None = 2.0,
-    max_leaves: int = 16,
-    minimizer: str | None = "setcover-sat",
-    attempt_conflicts: int | None = 20_000,
-    size_conflicts: int | None = 10_000,
-    solid_leaves: bool = True,
-    volume_samples: int = 1_000_000,
-    frontend_options=None,
-    progress=None,
-    scheduler: str | None = None,
-    scheduler_min_segments: int = DASK_MIN_SEGMENTS,
-    greedy_path: bool = True,
-    complement_path: bool = True,
-    merge: bool = True,
-) -> tuple[Result, object]:
+def _synthesize_once(model, *, seed, timeout, volume_samples, backend, jobs, attempt_time, size_time, max_leaves,
+                     minimizer, attempt_conflicts, size_conflicts, solid_leaves, frontend_options, progress, scheduler,
+                     scheduler_min_segments, greedy_path, complement_path, merge) -> tuple[Result, object]:
     """One run of :func:`synthesize` (no restarts): the result, and the mesh the front end
-    saw (None when ``model`` is a problem). The parameters are :func:`synthesize`'s.
+    saw (None when ``model`` is a problem). The parameters, and their defaults, are
+    :func:`synthesize`'s.
     """
     start = time.perf_counter()
     wall_start = time.time()
