@@ -49,6 +49,19 @@ def test_restarts_keep_the_smallest_valid_tree_of_the_runs_with_those_seeds(runs
     assert result.info["timing"]["total"] >= result.info["timing"]["restarts"] > 0
 
 
+def test_restarts_side_by_side_give_the_runs_one_by_one(mesh, runs):
+    """jobs=2: the two restarts run in two processes at once, with the same trees."""
+    _, one_by_one = runs
+    messages = []
+    result = synthesize(mesh, seed=0, restarts=2, jobs=2, timeout=120, volume_samples=200_000,
+                        progress=lambda stage, message: messages.append(message))
+    assert result.metrics["restart_nodes"] == one_by_one.metrics["restart_nodes"]
+    assert result.metrics["restart_seed"] == one_by_one.metrics["restart_seed"]
+    assert dumps(result.tree) == dumps(one_by_one.tree)
+    assert result.metrics["valid"] and result.metrics["restarts"] == 2
+    assert any(m.startswith("seed 1:") for m in messages) and any(m.startswith("seed 2:") for m in messages)
+
+
 def test_no_restarts_on_a_problem_with_more_segments_than_the_limit(runs):
     alone, _ = runs
     segments = len({int(v) for v in alone[0].problem.segments if v >= 0})

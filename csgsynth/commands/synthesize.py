@@ -79,7 +79,8 @@ def register(subparsers) -> None:
     parser.add_argument("--slot-planes", action="store_true", help=SLOT_HELP)
     parser.add_argument("--restarts", type=int, default=0,
                         help="on a problem of at most --restart-max-segments HAC segments, whole runs again with "
-                             "seeds SEED+1 ... SEED+N (front end too), keeping the smallest valid tree (default 0)")
+                             "seeds SEED+1 ... SEED+N (front end too), keeping the smallest valid tree; with --jobs > 1 "
+                             "side by side (default 0)")
     parser.add_argument("--restart-max-segments", type=int, default=10,
                         help="largest problem, in HAC segments, that --restarts applies to (default 10)")
     parser.add_argument("--volume-samples", type=int, default=1_000_000, help="validation samples (0: skip)")

@@ -236,7 +236,9 @@ def synthesize(
         small problem another seed's whole run often ends smaller (model 169: 23, 25,
         27 and 21 nodes with seeds 0-3). The same ``seed`` gives the same tree. Within
         ``timeout``, a restart starts only while at least the first run's time is
-        left (``info["restarts"]["skipped"]`` says why any did not run).
+        left (``info["restarts"]["skipped"]`` says why any did not run). With
+        ``jobs`` > 1 the restarts run side by side, in up to ``jobs`` processes of one
+        job each (the parts of one run are then not spread out; the trees are the same).
         ``metrics["restarts"]`` counts the restarts run, ``metrics["restart_seed"]``
         is the kept run's seed and ``metrics["restart_nodes"]`` every run's node count.
     restart_max_segments : int
@@ -266,16 +268,45 @@ def synthesize(
     skipped = ""
     if segments > restart_max_segments:
         skipped = f"{segments} HAC segments: restarts only on problems of at most {restart_max_segments}"
-    for i in range(1, restarts + 1 if not skipped else 1):
-        left = None if timeout is None else timeout - (time.time() - wall_start)
-        if left is not None and left < first_seconds:
-            skipped = (f"restarts {i}-{restarts} not run: {left:.0f} s of the timeout left, "
-                       f"the first run took {first_seconds:.0f} s")
-            break
-        report("restart", f"run {i + 1} of {restarts + 1}, seed {seed + i} (smallest so far "
-                          f"{min(r.metrics['nodes'] for r in runs)} nodes)")
-        run, _ = _synthesize_once(model, seed=seed + i, timeout=left, volume_samples=0, **common)
-        runs.append(run)
+    todo = [] if skipped else list(range(1, restarts + 1))
+    workers = min(jobs, len(todo))
+    pool = None
+    if workers > 1:  # side by side, one process each (a small problem has few parts to share out)
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=workers)
+        common = {**common, "jobs": 1, "progress": None}
+    pending: dict = {}
+    finished: dict[int, Result] = {}
+    try:
+        while todo or pending:
+            while todo and len(pending) < max(workers, 1):
+                i = todo[0]
+                left = None if timeout is None else timeout - (time.time() - wall_start)
+                if left is not None and left < first_seconds:
+                    skipped = (f"restarts {i}-{restarts} not run: {left:.0f} s of the timeout left, "
+                               f"the first run took {first_seconds:.0f} s")
+                    todo = []
+                    break
+                todo.pop(0)
+                report("restart", f"run {i + 1} of {restarts + 1}, seed {seed + i} (smallest so far "
+                                  f"{min(r.metrics['nodes'] for r in [*runs, *finished.values()])} nodes)")
+                if pool is None:
+                    finished[i] = _restart_run(model, seed + i, left, common)
+                else:
+                    pending[pool.submit(_restart_run, model, seed + i, left, common)] = i
+            if pending:
+                from concurrent.futures import FIRST_COMPLETED, wait
+
+                done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                for future in done:
+                    i = pending.pop(future)
+                    finished[i] = future.result()
+                    report("restart", f"seed {seed + i}: {finished[i].metrics['nodes']} nodes")
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    runs += [finished[i] for i in sorted(finished)]  # seeds seed+1 ... in order: a skip stops all later ones
     chosen, kept = first, 0
     clock = time.perf_counter()
     for i in sorted(range(1, len(runs)), key=lambda i: (runs[i].metrics["nodes"], i)):
@@ -309,6 +340,12 @@ def synthesize(
     return dataclasses.replace(
         chosen, metrics={**chosen.metrics, "restarts": len(runs) - 1, "restart_seed": seed + kept, "restart_nodes": nodes},
         info={**chosen.info, "timing": timing, "options": options, "restarts": restart_info})
+
+
+def _restart_run(model, seed: int, timeout: float | None, common: dict) -> Result:
+    """One restart: a whole run with ``seed``, without volume samples (only the kept run's
+    are checked); module level, so a process pool can run it."""
+    return _synthesize_once(model, seed=seed, timeout=timeout, volume_samples=0, **common)[0]
 
 
 def _synthesize_once(model, *, seed, timeout, volume_samples, backend, jobs, attempt_time, size_time, max_leaves,
