@@ -41,10 +41,10 @@ PYTEST_ARGS ?=
 test: $(STAMP)
 	$(PY) -m pytest -n $(JOBS) -q $(PYTEST_ARGS)
 
-# The restart ablation's models: those whose problems have at most 10 HAC segments of the
-# positives (RESTART_MAX_SEGMENTS), where synthesize(restarts=N) runs again; on the others
-# it is one run, as in the main benchmark.
-RESTART_MODELS = 011 041 067 096 101 112 130 157 159 161 162 167 168 169 170 176
+# The restart ablation's models (benchmarks/results/restarts/): the 19 whose problems at
+# seed 0 have at most 10 HAC segments of the positives (RESTART_MAX_SEGMENTS), the only
+# ones synthesize(restarts=N) runs again.
+RESTART_MODELS = 011 041 067 096 101 112 130 150 156 157 158 159 161 162 167 168 169 170 176
 
 bench: $(STAMP)
 	$(PY) benchmarks/io_eval.py --data $(DATA)
