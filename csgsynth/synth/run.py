@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 import numpy as np
@@ -272,8 +273,6 @@ def synthesize(
     workers = min(jobs, len(todo))
     pool = None
     if workers > 1:  # side by side, one process each (a small problem has few parts to share out)
-        from concurrent.futures import ProcessPoolExecutor
-
         pool = ProcessPoolExecutor(max_workers=workers)
         common = {**common, "jobs": 1, "progress": None}
     pending: dict = {}
@@ -296,8 +295,6 @@ def synthesize(
                 else:
                     pending[pool.submit(_restart_run, model, seed + i, left, common)] = i
             if pending:
-                from concurrent.futures import FIRST_COMPLETED, wait
-
                 done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
                 for future in done:
                     i = pending.pop(future)
