@@ -13,7 +13,7 @@ JOBS ?= 2
 EXAMPLE ?= examples/flange.scad
 PIP := $(PY) -m pip --disable-pip-version-check --quiet
 
-.PHONY: install run test bench fuzz clean
+.PHONY: install run test long bench fuzz clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null || { echo "make: $(PYTHON) not found; csgsynth needs Python 3.11 (make PYTHON=/path/to/python3.11)" >&2; exit 1; }
@@ -34,12 +34,17 @@ run: $(STAMP)
 	$(PY) -m csgsynth.cli synthesize $(EXAMPLE) -o build/$(basename $(notdir $(EXAMPLE))).synth.scad --force --timeout 120
 	$(PY) -m csgsynth.cli info build/$(basename $(notdir $(EXAMPLE))).synth.scad
 
-# Every test, on $(JOBS) pytest-xdist workers (PYTEST_ARGS to choose, e.g. a file).
-# pytest exits non-zero on a failure and with code 5 when it ran no test, so either
-# fails the target.
+# Every test but those marked long, on $(JOBS) pytest-xdist workers (PYTEST_ARGS to
+# choose, e.g. a file, or -m '' for every test). pytest exits non-zero on a failure and
+# with code 5 when it ran no test, so either fails the target.
 PYTEST_ARGS ?=
 test: $(STAMP)
-	$(PY) -m pytest -n $(JOBS) -q $(PYTEST_ARGS)
+	$(PY) -m pytest -n $(JOBS) -q -m "not long" $(PYTEST_ARGS)
+
+# The tests marked long: the rest of the sets `make test` samples (the OpenSCAD oracle's
+# 14 slowest benchmark renders, two point-cloud scans of benchmark meshes).
+long: $(STAMP)
+	$(PY) -m pytest -n $(JOBS) -q -m long $(PYTEST_ARGS)
 
 # The restart ablation's models (benchmarks/results/restarts/): the 19 whose problems at
 # seed 0 have at most 10 HAC segments of the positives (RESTART_MAX_SEGMENTS), the only
@@ -47,6 +52,7 @@ test: $(STAMP)
 RESTART_MODELS = 011 041 067 096 101 112 130 150 156 157 158 159 161 162 167 168 169 170 176
 
 bench: $(STAMP)
+	$(MAKE) long
 	$(PY) benchmarks/io_eval.py --data $(DATA)
 	$(PY) benchmarks/frontend.py --data $(DATA) --noise-models
 	$(PY) benchmarks/frontend.py --data $(DATA) --models --noise-models 011 096 145 160 \

@@ -3,10 +3,14 @@
 1. Single primitives: our vertices are OpenSCAD's vertices (STL precision).
 2. Every benchmark SCAD file (35 ``csg.scad``, 50 ``sketch_final.scad``): our
    manifold3d volume of the parsed tree is within 0.5% of the volume of OpenSCAD's
-   render. Renders take up to ~25 s each (about 5 CPU-minutes for all 85), so they
-   are cached by file hash under ``benchmarks/results/cache/``; without pytest-xdist
-   the missing ones are rendered up front by two OpenSCAD processes, with xdist each
-   worker renders its own share.
+   render. Renders take up to ~40 s each (440 s for all 85, measured on the 2-core
+   machine), so they are cached by file hash under ``benchmarks/results/cache/``;
+   without pytest-xdist the missing ones are rendered up front by two OpenSCAD
+   processes, with xdist each worker renders its own share. The 14 files whose render
+   took 9.5 s or more (:data:`HEAVY`, 265 of the 440 s) are marked ``long``: ``make
+   test`` leaves them to ``make long`` (and ``make bench``'s ``io_eval.py`` renders
+   all 85 again); the constructs they use are the lighter files' too (unions of
+   spheres: two and three spheres; hundreds of nodes: ``153/sketch_final.scad``).
 """
 
 from __future__ import annotations
@@ -72,19 +76,33 @@ def _benchmark_files() -> list[Path]:
 
 FILES = _benchmark_files()
 
+# Renders of 9.5 s or more here (OpenSCAD 2021.01, cache JSON "seconds", 2026-12-23).
+HEAVY = {
+    "eight_spheres/csg.scad", "068/sketch_final.scad", "seven_spheres/csg.scad", "six_spheres/csg.scad",
+    "143/sketch_final.scad", "tower_of_hanoi/csg.scad", "five_spheres/csg.scad", "mount_with_hole/csg.scad",
+    "155/sketch_final.scad", "150/sketch_final.scad", "mount/csg.scad", "four_spheres/csg.scad",
+    "base/csg.scad", "160/csg.scad",
+}
+
 
 @pytest.fixture(scope="session")
-def prefetched_renders():
-    """Render the uncached benchmark files two at a time (not under xdist, whose two
-    workers already render in parallel)."""
-    if FILES and "PYTEST_XDIST_WORKER" not in os.environ:
-        oracle.render_many(FILES, jobs=2)
+def prefetched_renders(request):
+    """Render the uncached benchmark files this session runs two at a time (not under
+    xdist, whose two workers already render in parallel)."""
+    chosen = [item.callspec.params["path"] for item in request.session.items
+              if getattr(item, "originalname", None) == "test_benchmark_volume_matches_openscad"]
+    if chosen and "PYTEST_XDIST_WORKER" not in os.environ:
+        oracle.render_many(chosen, jobs=2)
     return True
 
 
 @pytest.mark.benchmark_data
 @pytest.mark.slow
-@pytest.mark.parametrize("path", FILES, ids=[oracle.label(p) for p in FILES])
+@pytest.mark.parametrize(
+    "path",
+    [pytest.param(p, marks=pytest.mark.long) if oracle.label(p) in HEAVY else p for p in FILES],
+    ids=[oracle.label(p) for p in FILES],
+)
 def test_benchmark_volume_matches_openscad(path, prefetched_renders):
     scad = pytest.importorskip("csgsynth.csg.scad")
     render = oracle.render(path)

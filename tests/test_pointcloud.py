@@ -117,10 +117,13 @@ def test_synthesize_takes_a_point_cloud_file(tmp_path):
 @pytest.mark.benchmark_data
 @pytest.mark.skipif(not HAS_OPEN3D, reason="needs the [scan] extra (open3d)")
 @pytest.mark.skipif(not DATA.is_dir(), reason="benchmark data missing")
-@pytest.mark.parametrize("model", ["011", "096", "145"])
+@pytest.mark.parametrize("model", ["011", pytest.param("096", marks=pytest.mark.long),
+                                   pytest.param("145", marks=pytest.mark.long)])
 def test_a_scan_of_a_benchmark_mesh_gives_a_describable_problem(model):
     """20,000 points without normals -> Poisson surface -> problem: Algorithm 1 within 3%
-    of the mesh (about 40 s per model; the detector assumes the surface's noise level)."""
+    of the mesh (the detector assumes the surface's noise level). 011 takes 5 s, 096 and
+    145 26 s and 45 s: those two run in ``make long`` (``make bench``'s ``scan.py`` runs
+    all three and synthesizes from them)."""
     from csgsynth.geometry.frontend import describability_error
     from csgsynth.geometry.io import load_mesh
 
