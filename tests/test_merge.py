@@ -104,6 +104,28 @@ def test_a_past_deadline_returns_the_tree_untouched():
     assert merged is tree and report.stopped == "deadline" and report.tried == 0
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_an_attempt_limit_stops_the_search_there_and_the_tree_stays_valid(seed):
+    # Eight unit cubes of a 2 x 4 bar as eight terms: many groups to try. The search
+    # stops once it has made exactly max_tries attempts; every prefix of the search is
+    # a valid tree no larger than the input, and the same limit gives the same tree.
+    terms = [box((x, y, 0), (x + 1, y + 1, 1)) for x in range(2) for y in range(4)]
+    rng = np.random.default_rng(seed)
+    tree = Union(*[terms[k] for k in rng.permutation(len(terms))])
+    problem = problem_from_tree(tree, n=6000, seed=seed)
+    full, full_report = merge_terms(tree, problem, subtrees=False)
+    assert full_report.stopped == "" and full_report.tried >= 3 and node_count(full) < node_count(tree)
+    for limit in (1, 2, full_report.tried - 1):
+        merged, report = merge_terms(tree, problem, subtrees=False, max_tries=limit)
+        assert report.tried == limit and report.stopped == "tries"
+        assert np.array_equal(inside(merged, problem.points), problem.labels)
+        assert node_count(merged) <= node_count(tree)
+        again, _ = merge_terms(tree, problem, subtrees=False, max_tries=limit)
+        assert again == merged
+    enough, report = merge_terms(tree, problem, subtrees=False, max_tries=full_report.tried)
+    assert enough == full and report.tried == full_report.tried
+
+
 def test_plane_boxes_find_the_block_two_boxes_make_and_stay_pure():
     # An L of three boxes: the best pure box on the problem's planes is the 3 x 2 x 1
     # bar the two lower boxes make, though no candidate solid has those six faces.

@@ -11,7 +11,12 @@ and nothing it must not, and keeps the first that makes the whole tree smaller. 
 the other terms cover is a don't-care, so the new term may overlap it. Before the
 unions, :func:`resynthesize` re-solves every small inner node (a difference, an
 intersection, a union) as a whole with one leaf fewer, in :data:`SUBTREE_SHARE` of
-the time (model 150: a 9-node intersection became 7 nodes).
+the attempts (and of the time to a deadline; model 150: a 9-node intersection became
+7 nodes).
+
+The effort is counted in solver attempts (``max_tries``), each bounded by SAT
+conflicts, so where the search stops does not depend on the machine's speed or load;
+a wall-clock ``deadline`` (the caller's ``--timeout``) can stop it earlier.
 
 The literals are the problem's (solids and halfspaces), the terms' own leaves, and
 every box among them *extended* to the outermost parallel plane of the problem along
@@ -53,7 +58,7 @@ TOUCH = 0.1
 # Wall-clock safety net per group attempt (seconds).
 GROUP_TIME = 5.0
 # Subtree re-synthesis: inner nodes of 2 to SUBTREE_LEAVES leaves, in at most
-# SUBTREE_SHARE of the time (the rest goes to the unions). Larger subtrees ran out of
+# SUBTREE_SHARE of the attempts and of the time (the rest goes to the unions). Larger subtrees ran out of
 # budget in every attempt measured (148, 130: 10 to 16 leaves, 8000 conflicts).
 SUBTREE_LEAVES = 10
 SUBTREE_SHARE = 0.5
@@ -244,8 +249,9 @@ def context(tree: Node, node: Node, points: np.ndarray, labels: np.ndarray) -> t
     return care & (high == labels), care
 
 
-def merge_terms(tree: Node, problem: Problem, *, deadline: float | None = None, seed: int = 0,
-                conflicts: int = GROUP_CONFLICTS, groups=(2, 3), subtrees: bool = True) -> tuple[Node, MergeReport]:
+def merge_terms(tree: Node, problem: Problem, *, deadline: float | None = None, max_tries: int | None = None,
+                seed: int = 0, conflicts: int = GROUP_CONFLICTS, groups=(2, 3),
+                subtrees: bool = True) -> tuple[Node, MergeReport]:
     """``tree`` with groups of adjacent union terms replaced by smaller single terms.
 
     Parameters
@@ -255,6 +261,9 @@ def merge_terms(tree: Node, problem: Problem, *, deadline: float | None = None, 
     problem : Problem
     deadline : float, optional
         ``time.time()`` after which no new group is tried.
+    max_tries : int, optional
+        Solver attempts after which no new group is tried (``report.stopped`` is then
+        ``"tries"``); default no limit.
     seed : int
         Seeds CEGIS's sample order.
     conflicts : int
@@ -263,7 +272,7 @@ def merge_terms(tree: Node, problem: Problem, *, deadline: float | None = None, 
         Group sizes, tried in this order; after a merge the search starts over.
     subtrees : bool
         First re-solve the small inner nodes as wholes (:func:`resynthesize`), in
-        :data:`SUBTREE_SHARE` of the time to ``deadline``.
+        :data:`SUBTREE_SHARE` of ``max_tries`` and of the time to ``deadline``.
 
     Returns
     -------
@@ -275,25 +284,37 @@ def merge_terms(tree: Node, problem: Problem, *, deadline: float | None = None, 
     report = MergeReport(before=node_count(tree), after=node_count(tree))
     pool = _literal_pool(tree, problem)
     share = None if deadline is None else time.time() + SUBTREE_SHARE * max(deadline - time.time(), 0.0)
+    tries_share = None if max_tries is None else int(SUBTREE_SHARE * max_tries)
     current = tree
     if subtrees:
-        current = resynthesize(tree, problem, report, deadline=share, seed=seed, conflicts=conflicts, pool=pool)
+        current = resynthesize(tree, problem, report, deadline=share, seed=seed, conflicts=conflicts, pool=pool,
+                               max_tries=tries_share)
     for union in unions_by_size(current):
-        if deadline is not None and time.time() >= deadline:
-            report.stopped = "deadline"
+        if _spent(report, deadline, max_tries):
             break
         if not any(n is union for n in walk(current)):
             continue  # an earlier merge replaced the part of the tree it was in
         current = _merge_union(current, union, problem, report, deadline=deadline, seed=seed,
-                               conflicts=conflicts, groups=groups, pool=pool)
+                               conflicts=conflicts, groups=groups, pool=pool, max_tries=max_tries)
     report.after = node_count(current)
     report.seconds = time.monotonic() - start
     return current, report
 
 
+def _spent(report: MergeReport, deadline: float | None, max_tries: int | None) -> bool:
+    """Whether the budget is used up; says why in ``report.stopped``."""
+    if max_tries is not None and report.tried >= max_tries:
+        report.stopped = "tries"
+    elif deadline is not None and time.time() >= deadline:
+        report.stopped = "deadline"
+    else:
+        return False
+    return True
+
+
 def resynthesize(tree: Node, problem: Problem, report: MergeReport, *, deadline=None, seed: int = 0,
                  conflicts: int = GROUP_CONFLICTS, max_leaves: int = SUBTREE_LEAVES, pool=None,
-                 proposals: bool = True) -> Node:
+                 proposals: bool = True, max_tries: int | None = None) -> Node:
     """``tree`` with inner nodes replaced by smaller subtrees that fit their context.
 
     Every distinct inner node of 2 to ``max_leaves`` leaves (largest first) is asked of
@@ -304,7 +325,8 @@ def resynthesize(tree: Node, problem: Problem, report: MergeReport, *, deadline=
     CIT keeps its label and the tree gets smaller; the search starts over after each.
     With ``proposals``, each attempt on a subtree of at most :data:`PROPOSAL_LEAVES`
     leaves also gets the :func:`plane_boxes` of its context (127, 147, 155: an
-    intersection of a box and a plane became one box).
+    intersection of a box and a plane became one box). It stops at ``deadline`` or
+    once ``report.tried`` reaches ``max_tries``.
     """
     points = np.asarray(problem.points, float)
     labels = np.asarray(problem.labels, bool)
@@ -316,8 +338,8 @@ def resynthesize(tree: Node, problem: Problem, report: MergeReport, *, deadline=
                  and 2 <= leaf_count(n) <= max_leaves and not (isinstance(n, Complement) and isinstance(n.child, Leaf))]
         found = None
         for node in sorted(inner, key=node_count, reverse=True):
-            if deadline is not None and time.time() >= deadline:
-                return tree  # its share is over; not the whole stage's deadline
+            if (deadline is not None and time.time() >= deadline) or (max_tries is not None and report.tried >= max_tries):
+                return tree  # its share is over; not the whole stage's budget
             failed.add(node)
             target, care = context(tree, node, points, labels)
             must, forbid = care & target, care & ~target
@@ -382,7 +404,7 @@ def _literal_pool(tree: Node, problem: Problem):
 
 
 def _merge_union(tree: Node, union: Node, problem: Problem, report: MergeReport, *, deadline, seed, conflicts,
-                 groups, pool) -> Node:
+                 groups, pool, max_tries=None) -> Node:
     """``tree`` with groups of ``union``'s terms merged (module docstring)."""
     points = np.asarray(problem.points, float)
     labels = np.asarray(problem.labels, bool)
@@ -401,8 +423,7 @@ def _merge_union(tree: Node, union: Node, problem: Problem, report: MergeReport,
         found = None
         for size in groups:
             for combo in itertools.combinations(range(len(terms)), size):
-                if deadline is not None and time.time() >= deadline:
-                    report.stopped = "deadline"
+                if _spent(report, deadline, max_tries):
                     return tree
                 key = frozenset(terms[k] for k in combo)
                 if key in failed or not _connected(adjacent, combo):

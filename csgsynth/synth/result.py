@@ -77,7 +77,8 @@ class Result:
             lines.append(f"term merging: {contracted} -> {merged} nodes ({len(merge.get('subtrees', []))} subtrees "
                          f"re-solved, {len(merge.get('merged', []))} merges, "
                          f"{merge.get('tried', 0)} attempts in {merge.get('seconds', 0):.1f} s"
-                         + (", stopped at the time limit" if merge.get("stopped") else "") + ")")
+                         + {"deadline": ", stopped at the time limit",
+                            "tries": ", stopped at its attempt limit"}.get(merge.get("stopped"), "") + ")")
         if merged != m["nodes"]:
             lines.append(f"complements folded into differences: {merged} -> {m['nodes']} nodes")
         if "rel_volume_error" in m:

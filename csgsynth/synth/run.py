@@ -56,9 +56,13 @@ FRONTEND_SHARE = 0.25
 # meshes kept the first run going for minutes: robustness.py's 2% rows took up to 251 s
 # at --timeout 60, and 160 at 2% spent 262 s in detection in the front-end benchmark).
 FRONTEND_CUTOFF_SHARE = 0.5
-# Term merging on the kept tree: at most this many seconds (within ``timeout``), and
-# none when less than MERGE_MIN_TIME is left. 096 took 8 s for its two merges.
-MERGE_TIME = 12.0
+# Term merging on the kept tree: at most this many solver attempts (each bounded by SAT
+# conflicts, so the tree does not depend on the machine), within ``timeout`` when one is
+# given, and none when less than MERGE_MIN_TIME of it is left. 139 at seed 0 merged at
+# attempts 50, 110, 236, 267 and 308 and found nothing more in its 333 (141 -> 131 nodes,
+# 63 s); 146 merged at 183 and 203 of 1548 (151 -> 145). A 12 s wall limit before this
+# stopped 139 after one merge and made trees depend on the machine's speed.
+MERGE_TRIES = 400
 MERGE_MIN_TIME = 0.5
 
 
@@ -224,7 +228,7 @@ def synthesize(
         Then re-solve the kept tree's small subtrees with one leaf fewer and merge
         groups of two or three adjacent union terms into single smaller terms
         (:func:`~csgsynth.synth.merge.merge_terms`; at most
-        :data:`MERGE_TIME` s, within ``timeout``): the union of part optima is not the
+        :data:`MERGE_TRIES` solver attempts, within ``timeout``): the union of part optima is not the
         optimum of the whole (model 096: 23 -> 19 nodes). ``metrics["nodes_before_merge"]``
         and ``info["merge"]`` say what it did.
     restarts : int
@@ -466,13 +470,15 @@ def _synthesize_once(model, *, seed, timeout, volume_samples, backend, jobs, att
     tree, counts, optimization = chosen.tree, chosen.counts, chosen.optimization
     before_merge = node_count(tree)
     merge_info: dict = {}
-    left = MERGE_TIME if timeout is None else min(MERGE_TIME, wall_start + timeout - time.time())
-    if merge and left > MERGE_MIN_TIME:
+    left = None if timeout is None else wall_start + timeout - time.time()
+    if merge and (left is None or left > MERGE_MIN_TIME):
         from .merge import merge_terms
 
         clock = time.perf_counter()
-        report("merge", f"{before_merge} nodes; merging adjacent union terms (at most {left:.0f} s)")
-        merged, merge_report = merge_terms(tree, problem, deadline=time.time() + left, seed=seed)
+        within = "" if left is None else f", within {left:.0f} s"
+        report("merge", f"{before_merge} nodes; merging adjacent union terms (at most {MERGE_TRIES} attempts{within})")
+        merged, merge_report = merge_terms(tree, problem, deadline=None if left is None else time.time() + left,
+                                           max_tries=MERGE_TRIES, seed=seed)
         if merge_report.after < before_merge:
             if solid_leaves:
                 merged = _contracted(merged, problem)
