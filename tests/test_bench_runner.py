@@ -125,6 +125,7 @@ def test_local_cluster_runs_three_real_models_like_a_single_process(tmp_path):
     out2, records = runs[2]
     for m in models:
         assert records[m]["status"] == "ok" and records[m]["valid"], records[m]
+        assert records[m]["merge_stopped"] in ("", "tries", "deadline") and records[m]["merge_tried"] >= 0
         assert node_count(read_tree(out2 / "trees" / f"{m}.json")) == records[m]["nodes"]
     out1, _ = runs[1]
     for m in models[:2]:

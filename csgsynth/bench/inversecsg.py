@@ -66,6 +66,9 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
     if slot_planes:
         row["slot_planes"] = result.info["frontend"].get("slot_planes", 0)
     row["fallback_parts"] = result.fallback_segments
+    merge = result.info.get("merge") or {}
+    if merge:  # how far term merging got: attempts, and "tries" or "deadline" if it was cut off
+        row["merge_tried"], row["merge_stopped"] = merge.get("tried", 0), merge.get("stopped", "")
     for key, compute in (("rel_volume_error", lambda: rel_volume_error(result.tree, mesh)),
                          ("hausdorff_rel", lambda: hausdorff_rel(result.tree, mesh, seed=seed))):
         try:
