@@ -301,15 +301,21 @@ def merge_terms(tree: Node, problem: Problem, *, deadline: float | None = None, 
     return current, report
 
 
-def _spent(report: MergeReport, deadline: float | None, max_tries: int | None) -> bool:
-    """Whether the budget is used up; says why in ``report.stopped``."""
+def _exhausted(report: MergeReport, deadline: float | None, max_tries: int | None) -> str:
+    """Why the budget is used up (``"tries"`` or ``"deadline"``), or ``""`` if it is not."""
     if max_tries is not None and report.tried >= max_tries:
-        report.stopped = "tries"
-    elif deadline is not None and time.time() >= deadline:
-        report.stopped = "deadline"
-    else:
-        return False
-    return True
+        return "tries"
+    if deadline is not None and time.time() >= deadline:
+        return "deadline"
+    return ""
+
+
+def _spent(report: MergeReport, deadline: float | None, max_tries: int | None) -> bool:
+    """Whether the stage's budget is used up; says why in ``report.stopped``."""
+    reason = _exhausted(report, deadline, max_tries)
+    if reason:
+        report.stopped = reason
+    return bool(reason)
 
 
 def resynthesize(tree: Node, problem: Problem, report: MergeReport, *, deadline=None, seed: int = 0,
@@ -338,7 +344,7 @@ def resynthesize(tree: Node, problem: Problem, report: MergeReport, *, deadline=
                  and 2 <= leaf_count(n) <= max_leaves and not (isinstance(n, Complement) and isinstance(n.child, Leaf))]
         found = None
         for node in sorted(inner, key=node_count, reverse=True):
-            if (deadline is not None and time.time() >= deadline) or (max_tries is not None and report.tried >= max_tries):
+            if _exhausted(report, deadline, max_tries):
                 return tree  # its share is over; not the whole stage's budget
             failed.add(node)
             target, care = context(tree, node, points, labels)
