@@ -123,3 +123,32 @@ def test_sample_clauses_match_the_definition_with_the_same_numbering(leaves, lit
         assert fast == _reference_sample_clauses(template, slow_pool, key, row, label)
         assert fast_pool.top == slow_pool.top
     assert sat.sample_cnf(template, fast_pool, "x", row, True).clauses == _reference_sample_clauses(template, slow_pool, "x", row, True)
+
+
+def test_sessions_over_one_template_share_its_structure_and_stay_independent():
+    """Two sessions over the same template get the cached structure (the same clauses,
+    the same pool), each numbers its own samples' variables from where that pool ends,
+    as the pool itself would, and neither sees the other's samples: the shared pool
+    is left as it was, and each session decodes a program exact on its own samples."""
+    nodes, points, values, labels, brute = _random_problem(11, min_leaves=3)
+    template = Template(values.shape[1], brute.leaves)
+    first, second = sat.SatSession(template), sat.SatSession(template)
+    assert first.pool is second.pool
+    top = first.pool.top
+    _, reference_pool = sat.structure_cnf(template)
+    half = len(labels) // 2
+    for p in range(half):
+        first.add_sample(p, values[p], bool(labels[p]))
+    # the session's block is the definition's, numbered as a private pool would number it
+    assert sat._sample_block(template, sat.SatSession(template)._new_id, "k", values[0], True, first._ids) == \
+        _reference_sample_clauses(template, reference_pool, "k", values[0], True)
+    flipped = ~labels  # the second session is asked for the complement: it must not see the first's samples
+    for p in range(len(labels)):
+        second.add_sample(p, values[p], bool(flipped[p]))
+    assert first.pool.top == top
+    assert first.solve(60) is True and second.solve(60) is True
+    got_first = program_values(values, first.program())
+    got_second = program_values(values, second.program())
+    assert np.array_equal(got_first[:half], labels[:half])
+    assert np.array_equal(got_second, flipped)
+    first.close(), second.close()

@@ -134,3 +134,31 @@ def test_the_benchmark_table_shows_restart_time_apart_from_the_front_end():
     assert rows["067"][restarts] == "–"
     assert all(line.count("|") == table.splitlines()[0].count("|") for line in table.splitlines()[:5])
     assert "a restart's tree kept on 1 of the 1 restarted" in table
+
+
+def test_the_benchmark_passes_the_restart_segment_limit_to_each_model_and_refuses_a_bad_one(tmp_path):
+    """``csgsynth bench inversecsg --restarts N --restart-max-segments M``: each task gets
+    both options (and a run without --restarts gets neither, so its records keep their
+    keys); M below 1 is bad input, exit 2, one line, nothing written."""
+    import subprocess
+    import sys
+
+    from csgsynth.bench.inversecsg import benchmark_tasks
+    from csgsynth.cli import build_parser
+
+    data = tmp_path / "data"
+    (data / "011").mkdir(parents=True)
+    (data / "011" / "csg_high_res.off").write_text("OFF\n0 0 0\n")
+    args = build_parser().parse_args(["bench", "inversecsg", "--restarts", "3", "--restart-max-segments", "15"])
+    assert (args.restarts, args.restart_max_segments) == (3, 15)
+    tasks = benchmark_tasks(data, ["011"], restarts=3, restart_max_segments=15)
+    assert tasks[0].kwargs["restarts"] == 3 and tasks[0].kwargs["restart_max_segments"] == 15
+    plain = build_parser().parse_args(["bench", "inversecsg"])
+    assert plain.restart_max_segments is None and plain.restarts == 0
+    results = tmp_path / "out" / "inversecsg.jsonl"
+    results.parent.mkdir()
+    run = subprocess.run([sys.executable, "-m", "csgsynth.cli", "bench", "inversecsg", "--data", str(data),
+                          "--restarts", "3", "--restart-max-segments", "0", "--results", str(results)],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and "--restart-max-segments must be at least 1" in run.stderr
+    assert "Traceback" not in run.stderr and not results.exists()

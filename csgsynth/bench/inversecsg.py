@@ -28,7 +28,8 @@ def default_data_dir() -> Path | None:
 
 def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int = 1, backend: str = "sat",
               volume_samples: int = 1_000_000, trees_dir: str | None = None, scheduler: str | None = None,
-              slot_planes: bool = False, restarts: int = 0) -> dict:
+              slot_planes: bool = False, restarts: int = 0,
+              restart_max_segments: int | None = None) -> dict:
     """Synthesize one benchmark model and measure it; returns a JSON-able row.
 
     ``scheduler``: the address of the Dask scheduler the benchmark runs on (the runner
@@ -37,7 +38,8 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
     by its number of HAC segments) and ``cluster_parts`` counts them. ``slot_planes``:
     the front end's :attr:`~csgsynth.geometry.frontend.FrontendOptions.slot_planes`.
     ``restarts``: :func:`~csgsynth.synth.run.synthesize`'s (whole runs with further seeds
-    on small problems, the smallest valid tree kept).
+    on small problems, the smallest valid tree kept); ``restart_max_segments``: the largest
+    problem, in HAC segments, they run on (None: synthesize's default).
     """
     import resource
 
@@ -59,7 +61,8 @@ def run_model(folder: str, *, seed: int = 0, timeout: float = 240.0, jobs: int =
     start = time.perf_counter()
     result = synthesize(mesh, seed=seed, timeout=timeout, jobs=jobs, backend=backend, volume_samples=volume_samples,
                         scheduler=scheduler, frontend_options=FrontendOptions(slot_planes=slot_planes),
-                        restarts=restarts)
+                        restarts=restarts, **({} if restart_max_segments is None
+                                              else {"restart_max_segments": restart_max_segments}))
     row["seconds"] = time.perf_counter() - start
     row.update(result.metrics)
     row["timing"] = result.info["timing"]

@@ -32,9 +32,11 @@ def register(subparsers) -> None:
                         help="front end with slot planes (an ablation: write --results to a folder of its own, "
                              "its trees go beside it)")
     parser.add_argument("--restarts", type=int, default=0,
-                        help="whole runs again with seeds SEED+1 ... SEED+N on models of at most 10 HAC segments, "
+                        help="whole runs again with seeds SEED+1 ... SEED+N on models of at most --restart-max-segments HAC segments, "
                              "the smallest valid tree kept (default 0: one run per model; an ablation: write "
                              "--results to a folder of its own)")
+    parser.add_argument("--restart-max-segments", type=int, default=None,
+                        help="largest problem, in HAC segments, that --restarts applies to (default 10)")
     parser.add_argument("--rerun-failed", action="store_true", help="also rerun models whose last record failed")
     parser.set_defaults(func=run)
 
@@ -57,9 +59,13 @@ def run(args) -> int:
     split_parts = bool(args.scheduler) if args.split_parts is None else args.split_parts
     if args.restarts < 0:
         raise InputError(f"--restarts must be 0 or more, got {args.restarts}")
+    if args.restart_max_segments is not None and args.restart_max_segments < 1:
+        raise InputError(f"--restart-max-segments must be at least 1, got {args.restart_max_segments}")
     extra = {"slot_planes": True} if args.slot_planes else {}
     if args.restarts:  # a task's key holds only the options given, so runs without restarts keep theirs
         extra["restarts"] = args.restarts
+        if args.restart_max_segments is not None:
+            extra["restart_max_segments"] = args.restart_max_segments
     tasks = benchmark_tasks(data, args.models, seed=args.seed, timeout=args.timeout, backend=args.backend,
                             volume_samples=args.volume_samples, trees_dir=str(results.parent / "trees"),
                             split_parts=split_parts, **extra)

@@ -22,6 +22,7 @@ sample, which CEGIS feeds to an incremental solver as counterexamples arrive.
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 
 import numpy as np
 from pysat.card import CardEnc, EncType
@@ -147,6 +148,16 @@ def sample_clauses(template: Template, pool: IDPool, key, literal_row: np.ndarra
     solving on large parts); the clauses and the new variables' numbering are those
     of ``sample_cnf``.
     """
+    return _sample_block(template, pool.id, key, literal_row, label, ids)
+
+
+def _sample_block(template: Template, new_id, key, literal_row: np.ndarray, label: bool,
+                  ids: _StructureIds) -> list[list[int]]:
+    """:func:`sample_clauses` with the sample's variables numbered by ``new_id(key)``.
+
+    (Building the binary clauses as one integer array and converting it at once was
+    no faster: making the lists is the cost either way.)
+    """
     row = np.asarray(literal_row, bool)
     if row.shape != (template.n_literals,):
         raise SolverError(f"sample row has shape {row.shape}, template has {template.n_literals} literals")
@@ -156,10 +167,10 @@ def sample_clauses(template: Template, pool: IDPool, key, literal_row: np.ndarra
     add = clauses.append
     vals: list[int] = []
     for i in range(template.steps):
-        v = pool.id(("val", key, i))
+        v = new_id(("val", key, i))
         vals.append(v)
-        a = pool.id(("in", key, i, "a"))
-        b = pool.id(("in", key, i, "b"))
+        a = new_id(("in", key, i, "a"))
+        b = new_id(("in", key, i, "b"))
         for x, args in ((a, ids.arg[i]["a"]), (b, ids.arg[i]["b"])):
             for s, true in zip(args, truth):
                 add([-s, x] if true else [-s, -x])
@@ -194,6 +205,26 @@ def decode(template: Template, pool: IDPool, model) -> tuple[Step, ...]:
     return tuple(program)
 
 
+# The structure of the most recent templates, kept for the sessions that follow over
+# the same template (CEGIS and term merging open one per size tried, and often the
+# same again): its clauses, the pool naming their variables and the looked-up ids,
+# all shared read only. A session over a cached template gets the same CNF with the
+# same numbering, so the same answers. At most this many are kept.
+STRUCTURE_CACHE = 16
+_STRUCTURES: OrderedDict = OrderedDict()
+
+
+def _structure(template: Template) -> tuple[list[list[int]], IDPool, _StructureIds]:
+    hit = _STRUCTURES.pop(template, None)
+    if hit is None:
+        cnf, pool = structure_cnf(template)
+        hit = (cnf.clauses, pool, _StructureIds(template, pool))
+    _STRUCTURES[template] = hit
+    while len(_STRUCTURES) > STRUCTURE_CACHE:
+        _STRUCTURES.popitem(last=False)
+    return hit
+
+
 class SatSession:
     """An incremental PySAT solver over one template; samples are added as they come.
 
@@ -208,13 +239,24 @@ class SatSession:
         from pysat.solvers import Solver
 
         self.template = template
-        cnf, self.pool = structure_cnf(template)
-        self._solver = Solver(name=solver, bootstrap_with=cnf.clauses)
-        self._ids = _StructureIds(template, self.pool)
+        clauses, self.pool, self._ids = _structure(template)
+        self._solver = Solver(name=solver, bootstrap_with=clauses)
+        # The pool is shared with other sessions over the same template (read only):
+        # the samples' variables are numbered here, from where it ends, as the pool
+        # itself would number them.
+        self._top = self.pool.top
+        self._sample_ids: dict = {}
         self._model = None
 
+    def _new_id(self, key) -> int:
+        vid = self._sample_ids.get(key)
+        if vid is None:
+            self._top += 1
+            vid = self._sample_ids[key] = self._top
+        return vid
+
     def add_sample(self, key, literal_row: np.ndarray, label: bool) -> None:
-        self._solver.append_formula(sample_clauses(self.template, self.pool, key, literal_row, label, self._ids))
+        self._solver.append_formula(_sample_block(self.template, self._new_id, key, literal_row, label, self._ids))
 
     @property
     def conflicts(self) -> int:
