@@ -46,11 +46,6 @@ test: $(STAMP)
 long: $(STAMP)
 	$(PY) -m pytest -n $(JOBS) -q -m long $(PYTEST_ARGS)
 
-# The restart ablation's models (benchmarks/results/restarts/): the 19 whose problems at
-# seed 0 have at most 10 HAC segments of the positives (RESTART_MAX_SEGMENTS), the only
-# ones synthesize(restarts=N) runs again.
-RESTART_MODELS = 011 041 067 096 101 112 130 150 156 157 158 159 161 162 167 168 169 170 176
-
 bench: $(STAMP)
 	$(MAKE) long
 	$(PY) benchmarks/io_eval.py --data $(DATA)
@@ -67,7 +62,7 @@ bench: $(STAMP)
 		--slot-planes --results benchmarks/results/slot/inversecsg.jsonl
 	mkdir -p benchmarks/results/restarts
 	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 150 --task-time-limit 290 \
-		--restarts 3 --models $(RESTART_MODELS) --results benchmarks/results/restarts/inversecsg.jsonl
+		--restarts 3 --restart-max-segments 15 --results benchmarks/results/restarts/inversecsg.jsonl
 	$(PY) benchmarks/their_surfaces.py --data $(DATA)
 	$(PY) benchmarks/lower_bound.py --data $(DATA) --time 600
 	for part in inflated shipped qubo qubo-random report; do $(PY) benchmarks/minimizers.py $$part --data $(DATA) || exit 1; done

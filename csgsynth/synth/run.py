@@ -113,17 +113,15 @@ def load_input(model, *, seed: int = 0, frontend_options=None, progress=None, de
 
 
 # Restarts (``synthesize(restarts=...)``) run only on problems with at most this many
-# HAC segments of the positives: the small ones, whose whole run takes seconds. Whole
-# runs with seeds 1-3 beside seed 0 (session 16, the front end reseeded too): 130 29 ->
-# 21 nodes (seed 1), 169 23 -> 21 (seed 3), 011 15 -> 11 (seed 3), and 148 (15
-# segments) 61 -> 57 (seed 3); which seed wins is not predictable, and reseeding
-# synthesis alone (the same problem) left 130 at 29 with every seed. A restart costs
-# about as much as the first run (041 alone: 29 s, then 32, 32 and 30 s), so three of
-# them make a model about four times as slow: on the 19 benchmark models of at most 10
-# segments (benchmarks/results/restarts/, session 17; 130 and 150 had no time left for
-# one within --timeout 150) they took 4 of 17 trees down (011 15 -> 11, 067 17 -> 9,
-# 161 15 -> 13, 169 23 -> 21) in 952 s of restarts, more than the 19 models' first runs
-# (551 s); the benchmark therefore runs them as an ablation, not by default.
+# HAC segments of the positives: the small ones, whose whole run takes seconds. Which
+# surfaces RANSAC keeps depends on the seed, and which seed wins is not predictable;
+# reseeding synthesis alone (the same problem) left 130 at 29 with every seed. A
+# restart costs about as much as the first run, so three of them make a small model
+# about four times as slow. The whole benchmark with three restarts on problems of up
+# to 15 segments (benchmarks/results/restarts/, session 19: 22 models restarted, 7
+# trees smaller, e.g. 130 29 -> 21, 169 23 -> 21, 148 61 -> 55, 011 15 -> 11, 067
+# 17 -> 9) took 37.7 min against 29.1 min without, over the 30-minute budget: off by
+# default.
 RESTART_MAX_SEGMENTS = 10
 
 
