@@ -64,6 +64,7 @@ bench: $(STAMP)
 	$(PY) -m csgsynth.cli bench inversecsg --data $(DATA) --jobs $(JOBS) --timeout 150 --task-time-limit 290 \
 		--restarts 3 --restart-max-segments 15 --results benchmarks/results/restarts/inversecsg.jsonl
 	$(PY) benchmarks/their_surfaces.py --data $(DATA)
+	$(PY) benchmarks/error_map.py --data $(DATA) --models 067 155 129 130
 	$(PY) benchmarks/lower_bound.py --data $(DATA) --time 600
 	for part in inflated shipped qubo qubo-random report; do $(PY) benchmarks/minimizers.py $$part --data $(DATA) || exit 1; done
 	$(PY) benchmarks/bsh.py --data $(DATA)

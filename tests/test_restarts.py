@@ -31,7 +31,10 @@ def runs(mesh):
     """The same mesh with seeds 0, 1, 2 one by one, and with seed 0 and two restarts."""
     options = dict(timeout=120, volume_samples=200_000)
     alone = [synthesize(mesh, seed=s, **options) for s in range(3)]
-    return alone, synthesize(mesh, seed=0, restarts=2, **options)
+    messages: list[str] = []
+    result = synthesize(mesh, seed=0, restarts=2, progress=lambda stage, message: messages.append(message), **options)
+    result.info["test_messages"] = messages
+    return alone, result
 
 
 def test_restarts_keep_the_smallest_valid_tree_of_the_runs_with_those_seeds(runs):
@@ -47,6 +50,8 @@ def test_restarts_keep_the_smallest_valid_tree_of_the_runs_with_those_seeds(runs
     assert result.metrics["valid"] and result.metrics["volume_samples"] > 0 and result.metrics["volume_errors"] == 0
     assert result.metrics["restarts"] == 2 and "restarts: seed 0" in result.summary()
     assert result.info["timing"]["total"] >= result.info["timing"]["restarts"] > 0
+    # one by one, each restart's count is reported as it finishes
+    assert all(f"seed {s}: {nodes[s]} nodes" in result.info["test_messages"] for s in (1, 2))
 
 
 def test_restarts_side_by_side_give_the_runs_one_by_one(mesh, runs):

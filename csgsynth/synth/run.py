@@ -294,6 +294,7 @@ def synthesize(
                                   f"{min(r.metrics['nodes'] for r in [*runs, *finished.values()])} nodes)")
                 if pool is None:
                     finished[i] = _restart_run(model, seed + i, left, common)
+                    report("restart", f"seed {seed + i}: {finished[i].metrics['nodes']} nodes")
                 else:
                     pending[pool.submit(_restart_run, model, seed + i, left, common)] = i
             if pending:
