@@ -7,9 +7,10 @@ mesh's), each split into its connected pieces. A piece's thickness is estimated 
 ``2 V / A`` (volume over half its surface area: exact for a flat shell, whatever its
 extent), so a skin along a surface shows up as thin however large it is. Printed and
 written to JSON: the error, the share of it in pieces thinner than 0.5% of the bounding
-box diagonal, and the largest pieces. Drawn (PNG): three orthographic views of the mesh
-(light grey) with the difference's triangles on top, red where the tree reaches beyond
-the mesh and blue where the mesh reaches beyond the tree.
+box diagonal, and the largest pieces. Drawn (PNG): three axis-aligned sections, each
+through the height where the difference's section is largest, and a close-up of the
+first; the mesh grey, the tree's outline black, red where the tree reaches beyond the
+mesh and blue where the mesh reaches beyond the tree.
 
     python benchmarks/error_map.py [--models 067] [--trees benchmarks/results/trees] [--out benchmarks/results/error_map]
 """
