@@ -78,17 +78,17 @@ VIEWS = (("z", (0, 0, 0), lambda p: p, ("x", "y")),
          ("x", (0, -90, 0), lambda p: np.c_[p[:, 1], -p[:, 0]], ("y", "z")))
 
 
-def _section(solid, angles, height) -> list[np.ndarray]:
-    return [np.asarray(poly, float) for poly in solid.rotate(angles).slice(height).to_polygons()]
+def _sections(turned: dict, back, height: float) -> dict[str, list[np.ndarray]]:
+    """Each turned solid's section at ``height``, as polygons in the view's model axes."""
+    return {key: [back(np.asarray(poly, float)) for poly in solid.slice(height).to_polygons() if len(poly) >= 3]
+            for key, solid in turned.items()}
 
 
-def _worst_height(solids: dict, angles, n: int = 41) -> float:
+def _worst_height(turned: dict, n: int = 41) -> float:
     """The cut height (along the view's axis) where the difference's section is largest."""
-    turned = solids["mesh"].rotate(angles)
-    box = turned.bounding_box()
-    lo, hi = box[2], box[5]
-    heights = np.linspace(lo, hi, n + 2)[1:-1]
-    area = [sum(solids[k].rotate(angles).slice(h).area() for k in ("over", "under")) for h in heights]
+    box = turned["mesh"].bounding_box()
+    heights = np.linspace(box[2], box[5], n + 2)[1:-1]
+    area = [sum(turned[k].slice(h).area() for k in ("over", "under")) for h in heights]
     return float(heights[int(np.argmax(area))])
 
 
@@ -108,53 +108,42 @@ def draw(record: dict, solids: dict, path: Path) -> None:
     from matplotlib.patches import PathPatch
     from matplotlib.path import Path as MplPath
 
-    def patch(polys, face, edge, width):
-        # one compound path per solid: its holes (clockwise contours) stay empty
-        verts = [np.vstack([p, p[:1]]) for p in polys]
-        codes = [np.r_[MplPath.MOVETO, np.full(len(p) - 1, MplPath.LINETO), MplPath.CLOSEPOLY] for p in polys]
-        return PathPatch(MplPath(np.concatenate(verts), np.concatenate(codes)), facecolor=face, edgecolor=edge,
-                         linewidth=width)
+    def show(ax, sections, labels, lo, hi, title, mesh_edge, width):
+        for key, face, edge in (("mesh", "0.85", mesh_edge), ("over", "tab:red", "none"),
+                                ("under", "tab:blue", "none"), ("tree", "none", "black")):
+            polys = sections[key]
+            if polys:  # one compound path per solid: its holes (clockwise contours) stay empty
+                verts = np.concatenate([np.vstack([p, p[:1]]) for p in polys])
+                codes = np.concatenate([np.r_[MplPath.MOVETO, np.full(len(p) - 1, MplPath.LINETO), MplPath.CLOSEPOLY]
+                                        for p in polys])
+                ax.add_patch(PathPatch(MplPath(verts, codes), facecolor=face, edgecolor=edge, linewidth=width))
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_aspect("equal")
+        ax.set_xlabel(labels[0])
+        ax.set_ylabel(labels[1])
+        ax.set_title(title)
 
     fig, axes = plt.subplots(1, 4, figsize=(20, 5.4))
     zoom = None
     for ax, (axis, angles, back, labels) in zip(axes, VIEWS):
-        height = _worst_height(solids, angles)
-        for key, face, edge in (("mesh", "0.85", "none"), ("over", "tab:red", "none"), ("under", "tab:blue", "none"),
-                                ("tree", "none", "black")):
-            polys = [back(p) for p in _section(solids[key], angles, height) if len(p) >= 3]
-            if polys:
-                ax.add_patch(patch(polys, face, edge, 0.6))
-        mesh_polys = [back(p) for p in _section(solids["mesh"], angles, height)]
-        pts = np.concatenate(mesh_polys) if mesh_polys else np.zeros((1, 2))
+        turned = {key: solid.rotate(angles) for key, solid in solids.items()}
+        height = _worst_height(turned)
+        sections = _sections(turned, back, height)
+        pts = np.concatenate(sections["mesh"]) if sections["mesh"] else np.zeros((1, 2))
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         pad = 0.05 * float((hi - lo).max() or 1.0)
-        ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(lo[1] - pad, hi[1] + pad)
-        ax.set_aspect("equal")
-        ax.set_xlabel(labels[0])
-        ax.set_ylabel(labels[1])
-        ax.set_title(f"section {axis} = {height:.3g}" if axis != "y" else f"section y = {-height:.3g}")
-        if zoom is None:
-            errs = [back(p) for k in ("over", "under") for p in _section(solids[k], angles, height) if len(p) >= 3]
-            if errs:  # a window on the largest piece of the difference in this section
-                big = max(errs, key=_area)
-                centre = big[len(big) // 4]
-                half = 0.08 * float((hi - lo).max())
-                zoom = (axis, angles, back, labels, height, centre, half)
-    ax = axes[3]
+        show(ax, sections, labels, lo - pad, hi + pad,
+             f"section {axis} = {height:.3g}" if axis != "y" else f"section y = {-height:.3g}", "none", 0.6)
+        errs = sections["over"] + sections["under"]
+        if zoom is None and errs:  # a window on the largest piece of the difference in this section
+            big = max(errs, key=_area)
+            half = 0.08 * float((hi - lo).max())
+            zoom = (sections, labels, big[len(big) // 4], half)
     if zoom is not None:
-        axis, angles, back, labels, height, centre, half = zoom
-        for key, face, edge in (("mesh", "0.85", "0.5"), ("over", "tab:red", "none"), ("under", "tab:blue", "none"),
-                                ("tree", "none", "black")):
-            polys = [back(p) for p in _section(solids[key], angles, height) if len(p) >= 3]
-            if polys:
-                ax.add_patch(patch(polys, face, edge, 0.8))
-        ax.set_xlim(centre[0] - half, centre[0] + half)
-        ax.set_ylim(centre[1] - half, centre[1] + half)
-        ax.set_aspect("equal")
-        ax.set_xlabel(labels[0])
-        ax.set_ylabel(labels[1])
-        ax.set_title(f"close-up of the first section ({2 * half:.2g} wide)")
+        sections, labels, centre, half = zoom
+        show(axes[3], sections, labels, centre - half, centre + half,
+             f"close-up of the first section ({2 * half:.2g} wide)", "0.5", 0.8)
     fig.suptitle(f"{record['model']}: volume error {record['rel_volume_error']:.2%} (red: tree beyond the mesh "
                  f"{record['tree_beyond_mesh']:.2%}, blue: mesh beyond the tree {record['mesh_beyond_tree']:.2%}); "
                  f"{record['thin_share']:.0%} of it in pieces thinner than {THIN:.1%} of the diagonal")
