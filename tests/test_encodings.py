@@ -140,8 +140,10 @@ def test_sessions_over_one_template_share_its_structure_and_stay_independent():
     for p in range(half):
         first.add_sample(p, values[p], bool(labels[p]))
     # the session's block is the definition's, numbered as a private pool would number it
-    assert sat._sample_block(template, sat.SatSession(template)._new_id, "k", values[0], True, first._ids) == \
+    fresh = sat.SatSession(template)
+    assert sat._sample_block(template, fresh._new_id, "k", values[0], True, fresh._ids) == \
         _reference_sample_clauses(template, reference_pool, "k", values[0], True)
+    fresh.close()
     flipped = ~labels  # the second session is asked for the complement: it must not see the first's samples
     for p in range(len(labels)):
         second.add_sample(p, values[p], bool(flipped[p]))
@@ -151,4 +153,5 @@ def test_sessions_over_one_template_share_its_structure_and_stay_independent():
     got_second = program_values(values, second.program())
     assert np.array_equal(got_first[:half], labels[:half])
     assert np.array_equal(got_second, flipped)
-    first.close(), second.close()
+    first.close()
+    second.close()

@@ -28,17 +28,17 @@ def mesh():
 
 @pytest.fixture(scope="module")
 def runs(mesh):
-    """The same mesh with seeds 0, 1, 2 one by one, and with seed 0 and two restarts."""
+    """The same mesh with seeds 0, 1, 2 one by one, and with seed 0 and two restarts
+    (with the progress messages of that run)."""
     options = dict(timeout=120, volume_samples=200_000)
     alone = [synthesize(mesh, seed=s, **options) for s in range(3)]
     messages: list[str] = []
     result = synthesize(mesh, seed=0, restarts=2, progress=lambda stage, message: messages.append(message), **options)
-    result.info["test_messages"] = messages
-    return alone, result
+    return alone, result, messages
 
 
 def test_restarts_keep_the_smallest_valid_tree_of_the_runs_with_those_seeds(runs):
-    alone, result = runs
+    alone, result, messages = runs
     nodes = [r.metrics["nodes"] for r in alone]
     assert result.metrics["restart_nodes"] == nodes  # each restart is the run with its seed
     kept = int(np.argmin(nodes))  # the first of the smallest
@@ -51,12 +51,12 @@ def test_restarts_keep_the_smallest_valid_tree_of_the_runs_with_those_seeds(runs
     assert result.metrics["restarts"] == 2 and "restarts: seed 0" in result.summary()
     assert result.info["timing"]["total"] >= result.info["timing"]["restarts"] > 0
     # one by one, each restart's count is reported as it finishes
-    assert all(f"seed {s}: {nodes[s]} nodes" in result.info["test_messages"] for s in (1, 2))
+    assert all(f"seed {s}: {nodes[s]} nodes" in messages for s in (1, 2))
 
 
 def test_restarts_side_by_side_give_the_runs_one_by_one(mesh, runs):
     """jobs=2: the two restarts run in two processes at once, with the same trees."""
-    _, one_by_one = runs
+    _, one_by_one, _ = runs
     messages = []
     result = synthesize(mesh, seed=0, restarts=2, jobs=2, timeout=120, volume_samples=200_000,
                         progress=lambda stage, message: messages.append(message))
@@ -68,7 +68,7 @@ def test_restarts_side_by_side_give_the_runs_one_by_one(mesh, runs):
 
 
 def test_no_restarts_on_a_problem_with_more_segments_than_the_limit(runs):
-    alone, _ = runs
+    alone, _, _ = runs
     segments = len({int(v) for v in alone[0].problem.segments if v >= 0})
     if segments < 2:
         pytest.skip("the part has one segment")  # pragma: no cover - the part above has several
